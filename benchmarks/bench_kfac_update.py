@@ -1,0 +1,108 @@
+"""One K-FAC update against one Adam update on the same batch through SB3's MlpPolicy for Hopper-v5.
+
+A K-FAC update is: one forward pass, the Fisher loss's backward inside ``record_curvature`` (sampled actions,
+Gauss-Newton critic, per-sample log_std), the PPO loss's backward, and ``step()``; its eigendecompositions,
+refreshed every ``inv_update_freq`` steps, are amortized by timing many consecutive updates. An Adam update
+is SB3 PPO's: one forward pass, the same loss's backward, gradient-norm clipping and ``Adam.step()``. Both
+run in this process, on one torch thread, interleaved in rounds so that drifts of the machine hit both.
+
+    python benchmarks/bench_kfac_update.py [--batch 2048] [--rounds 15] [--updates 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import gymnasium as gym
+import torch
+from stable_baselines3 import PPO
+
+from sb3_kfac import KFACOptimizer
+from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
+
+
+def ppo_loss(distribution, values, actions, old_log_prob, advantages, returns, clip_range=0.2):
+    ratio = torch.exp(distribution.log_prob(actions) - old_log_prob)
+    policy_loss = -torch.min(advantages * ratio, advantages * ratio.clamp(1 - clip_range, 1 + clip_range)).mean()
+    return policy_loss + 0.5 * (returns - values).pow(2).mean()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--batch", type=int, default=2048)
+    parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds; the median is reported")
+    parser.add_argument("--updates", type=int, default=30, help="updates per round (a multiple of inv_update_freq)")
+    parser.add_argument("--inv-update-freq", type=int, default=10)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+
+    env = gym.make("Hopper-v5")
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    batch = {
+        "obs": torch.randn(args.batch, obs_dim),
+        "actions": torch.randn(args.batch, act_dim),
+        "old_log_prob": -torch.rand(args.batch) * 3,
+        "advantages": torch.randn(args.batch),
+        "returns": torch.randn(args.batch),
+    }
+
+    adam_policy = PPO("MlpPolicy", env, device="cpu", seed=0).policy
+    kfac_policy = PPO("MlpPolicy", env, device="cpu", seed=0).policy
+    kfac = KFACOptimizer(kfac_policy, lr=0.03, inv_update_freq=args.inv_update_freq)
+
+    def adam_update() -> None:
+        distribution, values = policy_forward(adam_policy, batch["obs"])
+        loss = ppo_loss(distribution, values, batch["actions"], batch["old_log_prob"], batch["advantages"], batch["returns"])
+        adam_policy.optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(adam_policy.parameters(), 0.5)
+        adam_policy.optimizer.step()
+
+    def kfac_update() -> None:
+        with kfac.record_curvature() as curvature:
+            distribution, values = policy_forward(kfac_policy, batch["obs"], curvature)
+            curvature.backward(sampled_fisher_losses(distribution, values, vf_fisher_coef=1.0).mean(), retain_graph=True)
+        loss = ppo_loss(distribution, values, batch["actions"], batch["old_log_prob"], batch["advantages"], batch["returns"])
+        kfac.zero_grad()
+        loss.backward()
+        kfac.step()
+
+    def per_update_ms(update) -> float:
+        start = time.perf_counter()
+        for _ in range(args.updates):
+            update()
+        return (time.perf_counter() - start) / args.updates * 1e3
+
+    for update in (adam_update, kfac_update):  # warm-up
+        per_update_ms(update)
+    adam_ms, kfac_ms = [], []
+    for round_ in range(args.rounds):  # alternate which goes first, so that neither always runs on a warm cache
+        if round_ % 2:
+            kfac_ms.append(per_update_ms(kfac_update))
+            adam_ms.append(per_update_ms(adam_update))
+        else:
+            adam_ms.append(per_update_ms(adam_update))
+            kfac_ms.append(per_update_ms(kfac_update))
+    ratios = [k / a for k, a in zip(kfac_ms, adam_ms)]
+
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread"
+    )
+    print(f"batch {args.batch}, MlpPolicy Hopper-v5, inv_update_freq {args.inv_update_freq}", end=", ")
+    print(f"{args.rounds} rounds x {args.updates} updates")
+    print(f"Adam update  : median {statistics.median(adam_ms):7.2f} ms")
+    print(f"K-FAC update : median {statistics.median(kfac_ms):7.2f} ms  (eigendecompositions amortized)")
+    print(
+        f"ratio K-FAC/Adam: median {statistics.median(ratios):.2f} over rounds (min {min(ratios):.2f}, max {max(ratios):.2f});"
+    )
+    print(f"                  fastest round of each: {min(kfac_ms) / min(adam_ms):.2f}")
+    assert kfac.skipped_steps == 0, "the benchmark must time real steps"
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,6 @@
+"""K-FAC for PyTorch, independent of SB3: layer helpers, factor math, registration and the optimizer."""
+
+from sb3_kfac.kfac.factors import Factor, precondition
+from sb3_kfac.kfac.optimizer import CurvatureRecorder, KFACOptimizer
+
+__all__ = ["CurvatureRecorder", "Factor", "KFACOptimizer", "precondition"]

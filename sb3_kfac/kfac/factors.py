@@ -1,0 +1,110 @@
+"""The factor math: running averages of Kronecker factors, their eigendecompositions, and the damped solve.
+
+Everything here is plain torch and knows nothing about layers: a :class:`Factor` is a symmetric positive
+semi-definite matrix (or, for large free parameters, its diagonal) that is averaged over time and
+decomposed from time to time; :func:`precondition` applies ``(A ⊗ G + λI)⁻¹`` to a gradient matrix.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import Tensor
+
+
+class Factor:
+    """One Kronecker factor: a running average and the eigendecomposition last computed from it.
+
+    :param dim: side length of the (square) factor
+    :param diagonal: keep only the diagonal (for free parameters too large for a dense block); the
+        eigenbasis is then the identity and the eigenvalues are the diagonal itself
+    """
+
+    def __init__(self, dim: int, diagonal: bool = False) -> None:
+        self.dim = dim
+        self.diagonal = diagonal
+        self.value: Tensor | None = None
+        self.eigvecs: Tensor | None = None
+        self.eigvals: Tensor | None = None
+
+    @classmethod
+    def identity(cls, device: torch.device | None = None, dtype: torch.dtype | None = None) -> Factor:
+        """The 1×1 factor [1]: the A side of a free parameter, which has no input activations.
+
+        Stored as a diagonal factor, so that preconditioning skips its (trivial) rotations.
+        """
+        factor = cls(1, diagonal=True)
+        factor.value = torch.ones(1, device=device, dtype=dtype)
+        factor.eigvals = torch.ones(1, device=device, dtype=dtype)
+        return factor
+
+    @property
+    def decomposed(self) -> bool:
+        return self.eigvals is not None
+
+    def update(self, new: Tensor, decay: float) -> None:
+        """S ← d·S + (1−d)·S_new; the first update sets S = S_new."""
+        if self.value is None:
+            self.value = new.clone()
+        else:
+            self.value.mul_(decay).add_(new.to(self.value.device), alpha=1.0 - decay)
+
+    def decompose(self) -> bool:
+        """Refresh the eigendecomposition from the current running average.
+
+        Done in float64 on the symmetrized factor, eigenvalues clamped at zero (the factor is PSD; negative
+        values are round-off). Returns False, keeping the last good decomposition, when the factor is not
+        finite or ``torch.linalg.eigh`` fails.
+        """
+        if self.value is None:
+            return False
+        if not bool(torch.isfinite(self.value).all()):
+            return False
+        if self.diagonal:
+            self.eigvals = self.value.clamp(min=0.0)
+            return True
+        matrix = self.value.to(torch.float64)
+        matrix = 0.5 * (matrix + matrix.T)
+        try:
+            eigvals, eigvecs = torch.linalg.eigh(matrix)
+        except RuntimeError:  # torch raises torch.linalg.LinAlgError, a RuntimeError, on non-convergence
+            return False
+        if not (bool(torch.isfinite(eigvals).all()) and bool(torch.isfinite(eigvecs).all())):
+            return False
+        self.eigvals = eigvals.clamp(min=0.0).to(self.value.dtype)
+        self.eigvecs = eigvecs.to(self.value.dtype)
+        return True
+
+    def to_(self, device: torch.device) -> None:
+        """Move every tensor to ``device`` in place (the model moved)."""
+        for name in ("value", "eigvecs", "eigvals"):
+            tensor = getattr(self, name)
+            if tensor is not None and tensor.device != device:
+                setattr(self, name, tensor.to(device))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"value": self.value, "eigvecs": self.eigvecs, "eigvals": self.eigvals}
+
+    def load_state_dict(self, state: dict[str, Any], device: torch.device, dtype: torch.dtype) -> None:
+        for name in ("value", "eigvecs", "eigvals"):
+            tensor = state.get(name)
+            setattr(self, name, None if tensor is None else tensor.to(device=device, dtype=dtype).clone())
+
+
+def precondition(grad: Tensor, a: Factor, g: Factor, damping: float) -> Tensor:
+    """Return V with vec(V) = (A ⊗ G + λI)⁻¹ vec(grad), using the stored eigendecompositions.
+
+    ``grad`` is the layer's gradient as a matrix of shape (dim G, dim A). With A = Q_A diag(e_A) Q_Aᵀ and
+    G = Q_G diag(e_G) Q_Gᵀ, A ⊗ G + λI = (Q_A ⊗ Q_G) diag(e_A ⊗ e_G + λ) (Q_A ⊗ Q_G)ᵀ, hence
+    V = Q_G [(Q_Gᵀ grad Q_A) ⊘ (e_G e_Aᵀ + λ)] Q_Aᵀ: the damping is exact, not split between the factors.
+    """
+    if a.eigvals is None or g.eigvals is None:
+        raise RuntimeError("precondition: both factors must be decomposed first")
+    q_a = None if a.diagonal else a.eigvecs
+    q_g = None if g.diagonal else g.eigvecs
+    rotated = grad if q_g is None else q_g.T @ grad
+    rotated = rotated if q_a is None else rotated @ q_a
+    rotated = rotated / (g.eigvals[:, None] * a.eigvals[None, :] + damping)
+    rotated = rotated if q_g is None else q_g @ rotated
+    return rotated if q_a is None else rotated @ q_a.T

@@ -1,0 +1,478 @@
+"""KFACOptimizer: Kronecker-factored natural-gradient steps with a KL trust region.
+
+The update, top to bottom (see ``docs/kfac.md`` for the conventions):
+
+1. Inside ``with opt.record_curvature():`` the Fisher loss's forward and backward passes give, per layer,
+   A = mean ā āᵀ and G = mean over samples of per-sample output-gradient outer products; free parameters
+   get G from per-sample gradients. On leaving the block the new statistics enter running averages.
+2. ``opt.step()`` refreshes the eigendecompositions every ``inv_update_freq`` steps, preconditions every
+   block, V = (A ⊗ G + (λ + wd)I)⁻¹ (∇ + wd·θ), scales all of them by the trust-region factor
+   ν = min(1, √(kl_clip / (lr² Σ⟨V, ∇⟩))), and applies heavy-ball momentum: buf ← m·buf + ν·V, θ ← θ − lr·buf.
+
+Recording (1) and stepping (2) are separate so that a data-parallel caller can all-reduce the statistics
+(:meth:`KFACOptimizer.merge_statistics` receives them) and the gradients in between.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import weakref
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+from torch.optim import Optimizer
+
+from sb3_kfac.kfac.factors import Factor, precondition
+from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper
+from sb3_kfac.kfac.registration import register
+
+logger = logging.getLogger(__name__)
+
+# statistics of one recording: block name -> (A statistic or None for free parameters, G statistic)
+Statistics = dict[str, tuple[Tensor | None, Tensor]]
+
+
+class _Accumulator:
+    """Sums of one block's statistics over the passes of one ``record_curvature`` block."""
+
+    def __init__(self) -> None:
+        self.a_sum: Tensor | None = None
+        self.a_rows = 0
+        self.g_sum: Tensor | None = None
+        self.g_samples = 0
+
+    def add_a(self, stat: tuple[Tensor, int]) -> None:
+        self.a_sum = stat[0] if self.a_sum is None else self.a_sum + stat[0]
+        self.a_rows += stat[1]
+
+    def add_g(self, stat: tuple[Tensor, int]) -> None:
+        self.g_sum = stat[0] if self.g_sum is None else self.g_sum + stat[0]
+        self.g_samples += stat[1]
+
+
+class CurvatureRecorder:
+    """Handle yielded by :meth:`KFACOptimizer.record_curvature`.
+
+    A backward pass of the (batch-mean) Fisher loss in the block records every Linear and Conv2d layer:
+    :meth:`backward` does it without computing parameter gradients (``.grad`` is left alone), and a plain
+    ``fisher_loss.backward()`` works too. Free parameters need per-sample gradients, in one of three ways,
+    cheapest first:
+
+    * :meth:`per_sample`: use the returned (B, *shape) view of the parameter in the forward pass instead of
+      the parameter; its gradient rows are the per-sample gradients, at no extra cost;
+    * :meth:`add_per_sample_grads`: hand over per-sample gradients you computed;
+    * :meth:`backward_per_sample`: give the per-sample losses; a vectorized backward pass over the batch
+      (B rows of the graph between the losses and the free parameters: quadratic in B) finds them.
+    """
+
+    def __init__(self, optimizer: KFACOptimizer) -> None:
+        self._optimizer = optimizer
+        self.accumulators: dict[str, _Accumulator] = {}
+        self.paused = False  # True during the vectorized per-sample pass, whose gradients are not the G statistic
+        self.targets: list[Tensor] = []  # recorded outputs and per-sample views: what backward() differentiates
+
+    @property
+    def active(self) -> bool:
+        return self._optimizer._recorder is self and not self.paused
+
+    def accumulator(self, name: str) -> _Accumulator:
+        return self.accumulators.setdefault(name, _Accumulator())
+
+    def _free_helper(self, param: nn.Parameter, caller: str) -> FreeParameterHelper:
+        for helper in self._optimizer.registration.free_helpers:
+            if helper.params[0] is param:
+                return helper
+        raise ValueError(
+            f"{caller}: got a parameter that is not a free parameter of this optimizer "
+            f"(free parameters: {[h.name for h in self._optimizer.registration.free_helpers]})"
+        )
+
+    def per_sample(self, param: nn.Parameter, batch_size: int) -> Tensor:
+        """A (batch_size, *param.shape) view of a free parameter whose gradient is recorded per sample.
+
+        Use it where the parameter enters the per-sample computation (it must broadcast there, as a
+        state-independent ``log_std`` does). With a batch-mean Fisher loss, row i of its gradient is
+        (1/B)·∂ℓᵢ/∂θ, so the per-sample gradients come out of the ordinary backward pass.
+        """
+        helper = self._free_helper(param, "per_sample")
+        expanded = param.expand(batch_size, *param.shape)
+        if expanded.requires_grad:
+
+            def hook(grad: Tensor) -> None:
+                if self.active:
+                    with torch.no_grad():
+                        self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach() * grad.shape[0]))
+
+            expanded.register_hook(hook)
+            self.targets.append(expanded)
+        return expanded
+
+    def add_per_sample_grads(self, grads: Mapping[nn.Parameter, Tensor]) -> None:
+        """Record free-parameter curvature from per-sample gradients of shape (B, *param.shape).
+
+        :param grads: per-sample gradients of the per-sample Fisher losses ℓᵢ (not of their mean)
+        """
+        for param, grad in grads.items():
+            helper = self._free_helper(param, "add_per_sample_grads")
+            if grad.shape[1:] != param.shape:
+                raise ValueError(
+                    f"add_per_sample_grads: gradients for '{helper.name}' must have shape (B, {tuple(param.shape)}), "
+                    f"got {tuple(grad.shape)}"
+                )
+            self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach()))
+
+    def backward(self, loss: Tensor, retain_graph: bool | None = None) -> None:
+        """Backward the batch-mean Fisher loss to the recorded layers' outputs and per-sample views only.
+
+        The factors are recorded as by ``loss.backward()``, but no parameter gradient is computed: that
+        saves the weight-gradient products and leaves ``.grad`` for the training loss.
+
+        :param loss: the batch-mean Fisher loss (a scalar)
+        :param retain_graph: keep the graph for the training loss's backward (default: False)
+        """
+        if not self.targets:
+            raise RuntimeError("CurvatureRecorder.backward: no registered layer ran a forward pass in this block")
+        torch.autograd.grad(loss, self.targets, retain_graph=bool(retain_graph), allow_unused=True)
+
+    def backward_per_sample(self, losses: Tensor, retain_graph: bool | None = None) -> None:
+        """Backward the mean of per-sample Fisher losses and record the free parameters' exact blocks.
+
+        The free parameters' per-sample gradients come from one vectorized (``is_grads_batched``) backward
+        pass restricted to the graph between the losses and those parameters; its cost grows with B², so
+        prefer :meth:`per_sample` where the parameter broadcasts over the batch.
+
+        :param losses: per-sample Fisher losses ℓᵢ, shape (B,)
+        :param retain_graph: passed to the final ``backward`` of the mean
+        """
+        if losses.dim() != 1:
+            raise ValueError(f"backward_per_sample: losses must have shape (B,), got {tuple(losses.shape)}")
+        free = [h.params[0] for h in self._optimizer.registration.free_helpers]
+        if free:
+            eye = torch.eye(losses.shape[0], device=losses.device, dtype=losses.dtype)
+            self.paused = True
+            try:
+                grads = torch.autograd.grad(
+                    losses, free, grad_outputs=eye, is_grads_batched=True, retain_graph=True, allow_unused=True
+                )
+            finally:
+                self.paused = False
+            self.add_per_sample_grads({p: g for p, g in zip(free, grads) if g is not None})
+        losses.mean().backward(retain_graph=retain_graph)
+
+
+class _ForwardHook:
+    """The forward hook on every registered module, holding its optimizer weakly.
+
+    A copied or pickled model gets a hook that does nothing: its modules are not the ones the optimizer
+    preconditions, so they must not feed its factors (and the optimizer must not be copied with them).
+    """
+
+    def __init__(self, optimizer: KFACOptimizer | None) -> None:
+        self._optimizer = None if optimizer is None else weakref.ref(optimizer)
+
+    def __call__(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
+        optimizer = None if self._optimizer is None else self._optimizer()
+        if optimizer is not None:
+            optimizer._forward_hook(module, inputs, output)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> _ForwardHook:
+        return _ForwardHook(None)
+
+    def __reduce__(self) -> tuple[type, tuple[None]]:
+        return (_ForwardHook, (None,))
+
+
+class KFACOptimizer(Optimizer):
+    """Kronecker-factored approximate natural gradient (K-FAC) with a KL trust region.
+
+    :param model: the module whose trainable parameters are optimized; ``nn.Linear`` and ``nn.Conv2d`` get
+        Kronecker factors, every other parameter an exact per-sample Fisher block
+    :param lr: learning rate η (> 0)
+    :param momentum: heavy-ball momentum m in [0, 1): buf ← m·buf + ν·V, θ ← θ − η·buf
+    :param stat_decay: running-average decay d in [0, 1) of the factors: S ← d·S + (1−d)·S_new
+    :param damping: Tikhonov damping λ ≥ 0, exact in the eigenbasis: (A ⊗ G + λI)⁻¹
+    :param kl_clip: trust-region size c > 0: the step is scaled by ν = min(1, √(c / (η² Σ⟨V, ∇⟩))); None
+        turns the scaling off
+    :param weight_decay: L2 coefficient wd ≥ 0: wd·θ is added to the gradient and wd to the damping, so that
+        the preconditioner sees the curvature of the regularized loss
+    :param inv_update_freq: refresh the eigendecompositions every this many steps (≥ 1)
+    :param max_dense_dim: free parameters with more elements than this get a diagonal Fisher block (≥ 1)
+    """
+
+    def __init__(
+        self,
+        model: nn.Module,
+        lr: float = 0.25,
+        momentum: float = 0.9,
+        stat_decay: float = 0.99,
+        damping: float = 1e-2,
+        kl_clip: float | None = 1e-3,
+        weight_decay: float = 0.0,
+        inv_update_freq: int = 10,
+        max_dense_dim: int = 1024,
+    ) -> None:
+        if not isinstance(model, nn.Module):
+            raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
+        _check("lr", lr, lr > 0, "> 0")
+        _check("momentum", momentum, 0 <= momentum < 1, "in [0, 1)")
+        _check("stat_decay", stat_decay, 0 <= stat_decay < 1, "in [0, 1)")
+        _check("damping", damping, damping >= 0, ">= 0")
+        _check("kl_clip", kl_clip, kl_clip is None or kl_clip > 0, "> 0 or None")
+        _check("weight_decay", weight_decay, weight_decay >= 0, ">= 0")
+        _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
+        _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
+        params = [p for p in model.parameters() if p.requires_grad]
+        if not params:
+            raise ValueError("KFACOptimizer: model has no trainable parameters (allowed: a model with at least one)")
+        defaults = dict(lr=lr, momentum=momentum, damping=damping, kl_clip=kl_clip, weight_decay=weight_decay)
+        super().__init__(params, defaults)
+        self.stat_decay = stat_decay
+        self.inv_update_freq = inv_update_freq
+        self.registration = register(model, max_dense_dim)
+        self.factors: dict[str, tuple[Factor, Factor]] = {}
+        for helper in self.registration.helpers:
+            param = helper.params[0]
+            a = Factor.identity(param.device, param.dtype) if helper.a_dim == 1 else Factor(helper.a_dim)
+            diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
+            self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
+        self.steps = 0
+        self.skipped_steps = 0
+        self.eigh_failures = 0
+        self.rejected_statistics = 0
+        self.last_trust_scale = 1.0  # ν of the last step, for logging
+        self._recorder: CurvatureRecorder | None = None
+        hook = _ForwardHook(self)
+        self._hooks = [h.module.register_forward_hook(hook) for h in self.registration.module_helpers]
+        self._helper_of = {id(h.module): h for h in self.registration.module_helpers}
+
+    # ----------------------------------------------------------------------------------------------- recording
+
+    @contextmanager
+    def record_curvature(self) -> Iterator[CurvatureRecorder]:
+        """Record Fisher statistics from the forward and backward passes run inside this block.
+
+        Only passes inside the block touch the factors; on normal exit the block's statistics enter the
+        running averages (one update per block, however many passes it held).
+        """
+        if self._recorder is not None:
+            raise RuntimeError("KFACOptimizer.record_curvature() blocks cannot be nested")
+        recorder = CurvatureRecorder(self)
+        self._recorder = recorder
+        try:
+            yield recorder
+        finally:
+            self._recorder = None
+            # the outputs' hooks hold the recorder: dropping its references to them breaks the cycle, so the
+            # graph is freed by reference counting when the caller lets go, not by a later garbage collection
+            recorder.targets.clear()
+        self.merge_statistics(self._statistics(recorder))
+
+    def _forward_hook(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
+        recorder = self._recorder
+        if recorder is None or not torch.is_grad_enabled():
+            return
+        helper = self._helper_of.get(id(module))
+        if helper is None:
+            return
+        with torch.no_grad():
+            recorder.accumulator(helper.name).add_a(helper.a_statistic(inputs[0].detach()))
+        if output.requires_grad:
+            output.register_hook(self._output_grad_hook(recorder, helper))
+            recorder.targets.append(output)
+
+    def _output_grad_hook(self, recorder: CurvatureRecorder, helper: ModuleHelper) -> Callable[[Tensor], None]:
+        def hook(grad: Tensor) -> None:
+            if recorder.active:  # a backward after the block has closed records nothing
+                with torch.no_grad():
+                    recorder.accumulator(helper.name).add_g(helper.g_statistic(grad.detach()))
+
+        return hook
+
+    def _statistics(self, recorder: CurvatureRecorder) -> Statistics:
+        stats: Statistics = {}
+        for name, acc in recorder.accumulators.items():
+            if acc.g_sum is None:  # a forward without a backward gives no curvature
+                continue
+            a_new = None if acc.a_sum is None else acc.a_sum / acc.a_rows
+            stats[name] = (a_new, acc.g_sum / acc.g_samples)
+        return stats
+
+    def merge_statistics(self, stats: Statistics) -> None:
+        """Fold one recording's statistics into the running averages.
+
+        A data-parallel caller all-reduces (averages) ``stats`` across workers before this call. Non-finite
+        statistics are rejected, counted in :attr:`rejected_statistics`, and leave the factors as they were.
+        """
+        if not stats:
+            return
+        finite = _all_finite([[t for t in pair if t is not None] for pair in stats.values()])
+        for (name, (a_new, g_new)), ok in zip(stats.items(), finite):
+            if not ok:
+                self.rejected_statistics += 1
+                logger.warning("KFACOptimizer: non-finite curvature statistics for '%s' rejected", name)
+                continue
+            a, g = self.factors[name]
+            if a_new is not None:
+                a.update(a_new, self.stat_decay)
+            g.update(g_new, self.stat_decay)
+
+    # ---------------------------------------------------------------------------------------------- stepping
+
+    @torch.no_grad()
+    def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
+        """One trust-region natural-gradient step on the parameters' ``.grad``.
+
+        A non-finite gradient, or a step that would be non-finite, leaves every parameter untouched and is
+        counted in :attr:`skipped_steps`.
+        """
+        loss = None
+        if closure is not None:
+            with torch.enable_grad():
+                loss = closure()
+        group = self.param_groups[0]
+        lr, momentum, kl_clip, weight_decay = group["lr"], group["momentum"], group["kl_clip"], group["weight_decay"]
+        damping = group["damping"] + weight_decay
+
+        blocks: list[tuple[LayerHelper, Tensor]] = []
+        for helper in self.registration.helpers:
+            grad = self._gradient_matrix(helper, weight_decay)
+            if grad is not None:
+                blocks.append((helper, grad))
+        if not blocks:
+            return loss
+        if not self._refresh_eigenbases([h for h, _ in blocks]):
+            self._skip("no eigendecomposition available yet")
+            return loss
+
+        directions = []
+        for helper, grad in blocks:
+            a, g = self.factors[helper.name]
+            a.to_(grad.device)
+            g.to_(grad.device)
+            directions.append(precondition(grad, a, g, damping))
+        # Σ⟨V, ∇⟩ over every block, free parameters included: the predicted KL of the step is ½η²Σ⟨V, ∇⟩.
+        # It is finite exactly when every gradient and direction is (the factors are finite by construction),
+        # so it doubles as the check that keeps a NaN or inf from ever reaching the parameters.
+        vg_sum = float(torch.stack([(v * grad).sum() for v, (_, grad) in zip(directions, blocks)]).sum())
+        if not math.isfinite(vg_sum):
+            self._skip("non-finite gradient or natural gradient")
+            return loss
+        nu = 1.0
+        if kl_clip is not None and vg_sum > 0:
+            nu = min(1.0, math.sqrt(kl_clip / (lr**2 * vg_sum)))
+        self.last_trust_scale = nu
+
+        params: list[Tensor] = []
+        steps: list[Tensor] = []
+        updates: list[Tensor] = []
+        buffers: list[Tensor] = []
+        for (helper, _), direction in zip(blocks, directions):
+            for param, update in zip(helper.params, helper.from_matrix(direction)):
+                if param.grad is None:
+                    continue
+                state = self.state[param]
+                if "momentum_buffer" not in state or momentum == 0:
+                    state["momentum_buffer"] = update.mul(nu)
+                else:
+                    updates.append(update)
+                    buffers.append(state["momentum_buffer"])
+                params.append(param)
+                steps.append(state["momentum_buffer"])
+        # buf ← m·buf + ν·V and θ ← θ − η·buf, one fused call per operation rather than one per tensor
+        if buffers:
+            torch._foreach_mul_(buffers, momentum)
+            torch._foreach_add_(buffers, updates, alpha=nu)
+        torch._foreach_add_(params, steps, alpha=-lr)
+        self.steps += 1
+        return loss
+
+    def _gradient_matrix(self, helper: LayerHelper, weight_decay: float) -> Tensor | None:
+        if all(p.grad is None for p in helper.params):
+            return None
+        if self.factors[helper.name][1].value is None:
+            raise RuntimeError(
+                f"KFACOptimizer.step(): no curvature recorded for '{helper.name}'. Run the Fisher loss's forward and "
+                "backward inside `with optimizer.record_curvature() as curvature:` before step()"
+                + (
+                    "; a free parameter needs per-sample gradients: `curvature.per_sample(param, batch_size)` in the "
+                    "forward pass or `curvature.backward_per_sample(per_sample_losses)`"
+                    if helper.a_dim == 1
+                    else ""
+                )
+            )
+        grads = [p.grad if p.grad is not None else torch.zeros_like(p) for p in helper.params]
+        matrix = helper.to_matrix(grads)
+        if weight_decay:
+            matrix = matrix + weight_decay * helper.to_matrix([p.detach() for p in helper.params])
+        return matrix
+
+    def _refresh_eigenbases(self, helpers: list[LayerHelper]) -> bool:
+        refresh = self.steps % self.inv_update_freq == 0
+        for helper in helpers:
+            for factor in self.factors[helper.name]:
+                if (refresh or not factor.decomposed) and factor.value is not None and not factor.decompose():
+                    self.eigh_failures += 1
+                    logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", helper.name)
+                if not factor.decomposed:
+                    return False
+        return True
+
+    def _skip(self, reason: str) -> None:
+        self.skipped_steps += 1
+        logger.warning("KFACOptimizer: step skipped (%s); parameters unchanged", reason)
+        return None
+
+    # ------------------------------------------------------------------------------------------------ state
+
+    def state_dict(self) -> dict[str, Any]:
+        """Optimizer state plus the K-FAC state under ``"kfac"``: tensors and Python primitives only."""
+        state = super().state_dict()
+        state["kfac"] = {
+            "steps": self.steps,
+            "skipped_steps": self.skipped_steps,
+            "eigh_failures": self.eigh_failures,
+            "rejected_statistics": self.rejected_statistics,
+            "stat_decay": self.stat_decay,
+            "inv_update_freq": self.inv_update_freq,
+            "factors": {name: {"A": a.state_dict(), "G": g.state_dict()} for name, (a, g) in self.factors.items()},
+        }
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        state_dict = dict(state_dict)
+        kfac = state_dict.pop("kfac", None)
+        if kfac is None:
+            raise ValueError("KFACOptimizer.load_state_dict: the state dict has no 'kfac' entry (not a KFACOptimizer's)")
+        if set(kfac["factors"]) != set(self.factors):
+            raise ValueError(
+                "KFACOptimizer.load_state_dict: the saved blocks do not match this model's "
+                f"(saved: {sorted(kfac['factors'])}, model: {sorted(self.factors)})"
+            )
+        super().load_state_dict(state_dict)
+        for helper in self.registration.helpers:
+            param = helper.params[0]
+            a, g = self.factors[helper.name]
+            saved = kfac["factors"][helper.name]
+            a.load_state_dict(saved["A"], param.device, param.dtype)
+            g.load_state_dict(saved["G"], param.device, param.dtype)
+        for key in ("steps", "skipped_steps", "eigh_failures", "rejected_statistics", "stat_decay", "inv_update_freq"):
+            setattr(self, key, kfac[key])
+
+
+def _all_finite(groups: list[list[Tensor]]) -> list[bool]:
+    """For each group of tensors, whether all their elements are finite, with one device synchronization.
+
+    A sum is non-finite exactly when some element is NaN or ±inf (or the finite sum overflows, which for
+    gradients and factors is as much a numerical failure), so one reduction per tensor replaces isfinite().
+    """
+    sums = torch.stack([torch.stack([t.sum() for t in group]).sum() for group in groups])
+    return torch.isfinite(sums).tolist()
+
+
+def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"KFACOptimizer: invalid {name}={value!r}; allowed: {allowed}")

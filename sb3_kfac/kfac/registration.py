@@ -1,0 +1,74 @@
+"""Registration: which parameters of a model get Kronecker factors and which get a free-parameter block."""
+
+from __future__ import annotations
+
+import warnings
+from collections import Counter
+from dataclasses import dataclass, field
+
+from torch import nn
+
+from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper, module_helper
+
+# K-FAC as implemented here assumes every use of a weight sees independent inputs: recurrent cells reuse
+# their weights across time steps, for which the factorization is not defined.
+_RECURRENT = (nn.RNNBase, nn.RNNCellBase)
+
+
+@dataclass
+class Registration:
+    """The model's parameters split into curvature blocks."""
+
+    module_helpers: list[ModuleHelper] = field(default_factory=list)
+    free_helpers: list[FreeParameterHelper] = field(default_factory=list)
+
+    @property
+    def helpers(self) -> list[LayerHelper]:
+        return [*self.module_helpers, *self.free_helpers]
+
+
+def register(model: nn.Module, max_dense_dim: int) -> Registration:
+    """Split the trainable parameters of ``model`` into K-FAC blocks.
+
+    ``nn.Linear`` and ``nn.Conv2d`` (groups 1, zero padding) own their weight and bias as one Kronecker-
+    factored block. Every other trainable parameter is a free parameter with its own exact Fisher block.
+    Leaf modules of other types that own trainable parameters trigger one warning per type.
+    """
+    registration = Registration()
+    claimed: set[int] = set()
+    uses = Counter(id(p) for module in model.modules() for p in module.parameters(recurse=False))
+    unsupported: set[str] = set()
+    for name, module in model.named_modules():
+        own = [p for p in module.parameters(recurse=False) if p.requires_grad]
+        if not own:
+            continue
+        weight = getattr(module, "weight", None)
+        bias = getattr(module, "bias", None)
+        params = [weight] + ([bias] if isinstance(bias, nn.Parameter) and bias.requires_grad else [])
+        shared = any(uses[id(p)] > 1 for p in params if p is not None)
+        helper = None
+        if isinstance(weight, nn.Parameter) and weight.requires_grad and not shared:
+            helper = module_helper(name or type(module).__name__, module, params)  # type: ignore[arg-type]
+        if helper is not None:
+            registration.module_helpers.append(helper)
+            claimed.update(id(p) for p in params)
+        elif not list(module.children()):
+            unsupported.add(type(module).__name__)
+            if isinstance(module, _RECURRENT):
+                warnings.warn(
+                    f"KFACOptimizer: {type(module).__name__} '{name}' is recurrent; Kronecker factors are not defined "
+                    "for weights reused across time steps, so its parameters get free-parameter Fisher blocks.",
+                    stacklevel=3,
+                )
+    for type_name in sorted(unsupported):
+        warnings.warn(
+            f"KFACOptimizer: module type {type_name} has no Kronecker factors (supported: Linear, Conv2d with "
+            f"groups=1 and zero padding); its parameters get free-parameter Fisher blocks (dense up to "
+            f"max_dense_dim={max_dense_dim} elements, diagonal beyond).",
+            stacklevel=3,
+        )
+    for name, param in model.named_parameters():
+        if param.requires_grad and id(param) not in claimed:
+            registration.free_helpers.append(FreeParameterHelper(name, param, max_dense_dim))
+            claimed.add(id(param))
+    return registration

@@ -1,0 +1,136 @@
+"""Bad input gets a clear error; numerical failures never touch the parameters and are counted."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from sb3_kfac import KFACOptimizer
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(lr=0.0), "lr"),
+        (dict(lr=-1.0), "lr"),
+        (dict(damping=-1e-3), "damping"),
+        (dict(stat_decay=1.0), "stat_decay"),
+        (dict(stat_decay=-0.1), "stat_decay"),
+        (dict(inv_update_freq=0), "inv_update_freq"),
+        (dict(inv_update_freq=2.5), "inv_update_freq"),
+        (dict(kl_clip=0.0), "kl_clip"),
+        (dict(momentum=1.0), "momentum"),
+        (dict(weight_decay=-1.0), "weight_decay"),
+        (dict(max_dense_dim=0), "max_dense_dim"),
+    ],
+)
+def test_invalid_hyperparameters_name_the_parameter_and_range(kwargs, name):
+    with pytest.raises(ValueError, match=rf"invalid {name}=.*allowed"):
+        KFACOptimizer(nn.Linear(2, 2), **kwargs)
+
+
+def test_models_without_trainable_parameters_and_non_modules_are_rejected():
+    with pytest.raises(ValueError, match="no trainable parameters"):
+        KFACOptimizer(nn.ReLU())
+    frozen = nn.Linear(2, 2).requires_grad_(False)
+    with pytest.raises(ValueError, match="no trainable parameters"):
+        KFACOptimizer(frozen)
+    with pytest.raises(TypeError, match="nn.Module"):
+        KFACOptimizer(list(nn.Linear(2, 2).parameters()))  # type: ignore[arg-type]
+
+
+def test_step_without_recorded_curvature_is_a_clear_error():
+    model = nn.Linear(3, 2)
+    opt = KFACOptimizer(model)
+    model(torch.randn(4, 3)).sum().backward()
+    with pytest.raises(RuntimeError, match="no curvature recorded for 'Linear'.*record_curvature"):
+        opt.step()
+
+
+def test_nested_recording_is_an_error():
+    opt = KFACOptimizer(nn.Linear(3, 2))
+    with opt.record_curvature(), pytest.raises(RuntimeError, match="nested"), opt.record_curvature():
+        pass
+
+
+def recorded(seed: int = 0) -> tuple[nn.Sequential, KFACOptimizer, torch.Tensor]:
+    torch.manual_seed(seed)
+    model = nn.Sequential(nn.Linear(3, 4), nn.Tanh(), nn.Linear(4, 2))
+    opt = KFACOptimizer(model, inv_update_freq=1)
+    x = torch.randn(16, 3)
+    with opt.record_curvature():
+        model(x).pow(2).sum(1).mean().backward()
+    return model, opt, x
+
+
+def snapshot(model: nn.Module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in model.parameters()]
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_non_finite_gradient_skips_the_step(bad):
+    model, opt, x = recorded()
+    opt.zero_grad()
+    model(x).sum().backward()
+    opt.step()  # a good step first, so that momentum buffers exist
+    buffers = [opt.state[p]["momentum_buffer"].clone() for p in model.parameters()]
+    before = snapshot(model)
+    opt.zero_grad()
+    model(x).sum().backward()
+    model[0].weight.grad[0, 0] = bad
+    opt.step()
+    assert opt.skipped_steps == 1 and opt.steps == 1
+    for p, q in zip(model.parameters(), before):
+        assert torch.equal(p.detach(), q)
+    for p, buf in zip(model.parameters(), buffers):
+        assert torch.equal(opt.state[p]["momentum_buffer"], buf)
+
+
+def test_non_finite_statistics_are_rejected_and_leave_the_factors():
+    model, opt, x = recorded()
+    before = {name: (a.value.clone(), g.value.clone()) for name, (a, g) in opt.factors.items()}
+    with opt.record_curvature():
+        (model(x).sum() * float("nan")).backward()
+    assert opt.rejected_statistics == 2  # one per layer
+    for name, (a, g) in opt.factors.items():
+        assert torch.equal(a.value, before[name][0]) and torch.equal(g.value, before[name][1])
+
+
+def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
+    model, opt, x = recorded()
+    opt.zero_grad()
+    model(x).sum().backward()
+    opt.step()
+    bases = {name: g.eigvecs.clone() for name, (_, g) in opt.factors.items()}
+    with opt.record_curvature():
+        model(torch.randn(16, 3)).pow(2).sum(1).mean().backward()
+
+    def failing_eigh(*args, **kwargs):
+        raise torch.linalg.LinAlgError("simulated non-convergence")
+
+    monkeypatch.setattr(torch.linalg, "eigh", failing_eigh)
+    before = snapshot(model)
+    opt.zero_grad()
+    model(x).sum().backward()
+    opt.step()
+    assert opt.eigh_failures == 4 and opt.steps == 2  # A and G of both layers; the step used the old bases
+    assert any(not torch.equal(p.detach(), q) for p, q in zip(model.parameters(), before))
+    for name, (_, g) in opt.factors.items():
+        assert torch.equal(g.eigvecs, bases[name])
+
+
+def test_failed_first_eigendecomposition_skips_the_step(monkeypatch):
+    model, opt, x = recorded()
+
+    def failing_eigh(*args, **kwargs):
+        raise torch.linalg.LinAlgError("simulated non-convergence")
+
+    monkeypatch.setattr(torch.linalg, "eigh", failing_eigh)
+    before = snapshot(model)
+    opt.zero_grad()
+    model(x).sum().backward()
+    opt.step()
+    assert opt.skipped_steps == 1 and opt.eigh_failures >= 1
+    for p, q in zip(model.parameters(), before):
+        assert torch.equal(p.detach(), q)
