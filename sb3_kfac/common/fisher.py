@@ -41,7 +41,7 @@ def policy_forward(
 
 
 def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_coef: float) -> Tensor:
-    """Per-sample Fisher losses ℓᵢ = −log π(ãᵢ|sᵢ) + c·(vᵢ − stopgrad(vᵢ + εᵢ))², ãᵢ ~ π(·|sᵢ), εᵢ ~ N(0, 1).
+    """Per-sample Fisher losses ℓᵢ = −log π(ãᵢ | sᵢ) + c·(vᵢ − stopgrad(vᵢ + εᵢ))², ãᵢ ~ π(· | sᵢ), εᵢ ~ N(0, 1).
 
     Actions are sampled from the *current* distribution, so the gradient outer products estimate the true
     Fisher, not the empirical one (rollout actions are stale from the second epoch on). The critic term is

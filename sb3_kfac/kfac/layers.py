@@ -171,7 +171,7 @@ class FreeParameterHelper(LayerHelper):
         return tensors[0].reshape(self.g_dim, 1)
 
     def g_statistic(self, grads: Tensor) -> tuple[Tensor, int]:
-        """``grads`` holds one per-sample gradient per row: shape (B, *param.shape)."""
+        """``grads`` holds one per-sample gradient per row: shape ``(B, *param.shape)``."""
         rows = grads.reshape(grads.shape[0], self.g_dim)
         if self.diagonal:
             return (rows * rows).sum(dim=0), rows.shape[0]

@@ -62,7 +62,7 @@ class CurvatureRecorder:
     ``fisher_loss.backward()`` works too. Free parameters need per-sample gradients, in one of three ways,
     cheapest first:
 
-    * :meth:`per_sample`: use the returned (B, *shape) view of the parameter in the forward pass instead of
+    * :meth:`per_sample`: use the returned ``(B, *shape)`` view of the parameter in the forward pass instead of
       the parameter; its gradient rows are the per-sample gradients, at no extra cost;
     * :meth:`add_per_sample_grads`: hand over per-sample gradients you computed;
     * :meth:`backward_per_sample`: give the per-sample losses; a vectorized backward pass over the batch
@@ -92,7 +92,7 @@ class CurvatureRecorder:
         )
 
     def per_sample(self, param: nn.Parameter, batch_size: int) -> Tensor:
-        """A (batch_size, *param.shape) view of a free parameter whose gradient is recorded per sample.
+        """A ``(batch_size, *param.shape)`` view of a free parameter whose gradient is recorded per sample.
 
         Use it where the parameter enters the per-sample computation (it must broadcast there, as a
         state-independent ``log_std`` does). With a batch-mean Fisher loss, row i of its gradient is
@@ -112,7 +112,7 @@ class CurvatureRecorder:
         return expanded
 
     def add_per_sample_grads(self, grads: Mapping[nn.Parameter, Tensor]) -> None:
-        """Record free-parameter curvature from per-sample gradients of shape (B, *param.shape).
+        """Record free-parameter curvature from per-sample gradients of shape ``(B, *param.shape)``.
 
         :param grads: per-sample gradients of the per-sample Fisher losses ℓᵢ (not of their mean)
         """

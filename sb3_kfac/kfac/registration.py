@@ -52,6 +52,18 @@ def register(model: nn.Module, max_dense_dim: int) -> Registration:
         if helper is not None:
             registration.module_helpers.append(helper)
             claimed.update(id(p) for p in params)
+        elif isinstance(module, (nn.Linear, nn.Conv2d)):
+            reason = (
+                "its weight is shared with another module"
+                if shared
+                else "its weight is frozen"
+                if not (isinstance(weight, nn.Parameter) and weight.requires_grad)
+                else "groups > 1, a non-zero padding mode and padding='same' have no Kronecker factors here"
+            )
+            warnings.warn(
+                f"KFACOptimizer: {type(module).__name__} '{name}' gets free-parameter Fisher blocks: {reason}.",
+                stacklevel=3,
+            )
         elif not list(module.children()):
             unsupported.add(type(module).__name__)
             if isinstance(module, _RECURRENT):
@@ -62,9 +74,9 @@ def register(model: nn.Module, max_dense_dim: int) -> Registration:
                 )
     for type_name in sorted(unsupported):
         warnings.warn(
-            f"KFACOptimizer: module type {type_name} has no Kronecker factors (supported: Linear, Conv2d with "
-            f"groups=1 and zero padding); its parameters get free-parameter Fisher blocks (dense up to "
-            f"max_dense_dim={max_dense_dim} elements, diagonal beyond).",
+            f"KFACOptimizer: module type {type_name} has no Kronecker factors (supported: Linear, Conv2d); its "
+            f"parameters get free-parameter Fisher blocks (dense up to max_dense_dim={max_dense_dim} elements, "
+            "diagonal beyond).",
             stacklevel=3,
         )
     for name, param in model.named_parameters():
