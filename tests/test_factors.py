@@ -9,7 +9,7 @@ from torch import nn
 
 from sb3_kfac import KFACOptimizer
 
-torch.set_default_dtype(torch.float64)
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def make_model(kind: str) -> nn.Sequential:

@@ -9,7 +9,7 @@ from torch import nn
 from sb3_kfac import KFACOptimizer
 from tests.oracles import damped_kron_solve, homogeneous, kfac_factors, trust_scale
 
-torch.set_default_dtype(torch.float64)
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 class GaussianPolicy(nn.Module):

@@ -13,7 +13,7 @@ from sb3_kfac import KFACOptimizer
 from sb3_kfac.kfac import layers
 from tests.oracles import conv_patches, homogeneous
 
-torch.set_default_dtype(torch.float64)
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def test_blocks_of_a_mixed_model():

@@ -9,7 +9,7 @@ from torch import nn
 from sb3_kfac import KFACOptimizer
 from tests.oracles import conv_patches, damped_kron_solve, homogeneous, kfac_factors, trust_scale
 
-torch.set_default_dtype(torch.float64)
+pytestmark = pytest.mark.usefixtures("float64")
 
 
 def make_mlp(bias: bool = True) -> nn.Sequential:
