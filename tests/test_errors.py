@@ -97,6 +97,20 @@ def test_non_finite_statistics_are_rejected_and_leave_the_factors():
         assert torch.equal(a.value, before[name][0]) and torch.equal(g.value, before[name][1])
 
 
+def step_with_failing_eigh(monkeypatch, model, opt, x) -> list[torch.Tensor]:
+    """One step while torch.linalg.eigh raises; returns the parameters from before it."""
+
+    def failing_eigh(*args, **kwargs):
+        raise torch.linalg.LinAlgError("simulated non-convergence")
+
+    monkeypatch.setattr(torch.linalg, "eigh", failing_eigh)
+    before = snapshot(model)
+    opt.zero_grad()
+    model(x).sum().backward()
+    opt.step()
+    return before
+
+
 def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
     model, opt, x = recorded()
     opt.zero_grad()
@@ -106,14 +120,7 @@ def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
     with opt.record_curvature():
         model(torch.randn(16, 3)).pow(2).sum(1).mean().backward()
 
-    def failing_eigh(*args, **kwargs):
-        raise torch.linalg.LinAlgError("simulated non-convergence")
-
-    monkeypatch.setattr(torch.linalg, "eigh", failing_eigh)
-    before = snapshot(model)
-    opt.zero_grad()
-    model(x).sum().backward()
-    opt.step()
+    before = step_with_failing_eigh(monkeypatch, model, opt, x)
     assert opt.eigh_failures == 4 and opt.steps == 2  # A and G of both layers; the step used the old bases
     assert any(not torch.equal(p.detach(), q) for p, q in zip(model.parameters(), before))
     for name, (_, g) in opt.factors.items():
@@ -122,15 +129,7 @@ def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
 
 def test_failed_first_eigendecomposition_skips_the_step(monkeypatch):
     model, opt, x = recorded()
-
-    def failing_eigh(*args, **kwargs):
-        raise torch.linalg.LinAlgError("simulated non-convergence")
-
-    monkeypatch.setattr(torch.linalg, "eigh", failing_eigh)
-    before = snapshot(model)
-    opt.zero_grad()
-    model(x).sum().backward()
-    opt.step()
+    before = step_with_failing_eigh(monkeypatch, model, opt, x)
     assert opt.skipped_steps == 1 and opt.eigh_failures >= 1
     for p, q in zip(model.parameters(), before):
         assert torch.equal(p.detach(), q)
