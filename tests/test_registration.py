@@ -85,3 +85,18 @@ def test_copied_and_pickled_models_do_not_feed_the_optimizer():
     with opt.record_curvature():
         model(torch.randn(4, 3)).sum().backward()
     assert opt.factors["0"][0].value is not None
+
+
+def test_unbatched_inputs_count_as_one_sample():
+    torch.manual_seed(2)
+    for model, x in [(nn.Linear(3, 2), torch.randn(3)), (nn.Conv2d(2, 3, 3), torch.randn(2, 5, 5))]:
+        twin = copy.deepcopy(model)
+        opt, twin_opt = KFACOptimizer(model), KFACOptimizer(twin)
+        with opt.record_curvature():
+            (model(x) ** 2).sum().backward()
+        with twin_opt.record_curvature():
+            (twin(x.unsqueeze(0)) ** 2).sum().backward()
+        ((a, g),) = opt.factors.values()
+        ((twin_a, twin_g),) = twin_opt.factors.values()
+        torch.testing.assert_close(a.value, twin_a.value)
+        torch.testing.assert_close(g.value, twin_g.value)

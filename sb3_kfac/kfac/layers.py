@@ -87,9 +87,14 @@ class ModuleHelper(LayerHelper):
         # The gradient reaching the output is (1/B)·∂ℓᵢ/∂sᵢ for a batch-mean loss: scaling by B recovers the
         # per-sample gradient. Positions that share the weight (conv pixels, sequence steps) are summed per
         # sample, so G is the mean over samples of Σ_t g_t g_tᵀ (the KFC convention).
+        grad_output = self._batched(grad_output)
         batch = grad_output.shape[0]
         rows = self._output_rows(grad_output)
         return (rows.T @ rows).mul_(batch * batch), batch
+
+    @abstractmethod
+    def _batched(self, tensor: Tensor) -> Tensor:
+        """An unbatched input or output (a single sample) as a batch of one."""
 
     @abstractmethod
     def _output_rows(self, grad_output: Tensor) -> Tensor:
@@ -103,6 +108,9 @@ class LinearHelper(ModuleHelper):
         super().__init__(name, module, params)
         self.g_dim = module.out_features
         self.a_dim = module.in_features + int(self.has_bias)
+
+    def _batched(self, tensor: Tensor) -> Tensor:
+        return tensor.unsqueeze(0) if tensor.dim() == 1 else tensor
 
     def a_statistic(self, inputs: Tensor) -> tuple[Tensor, int]:
         rows = inputs.reshape(-1, inputs.shape[-1])
@@ -124,10 +132,12 @@ class Conv2dHelper(ModuleHelper):
         self.g_dim = module.out_channels
         self.a_dim = module.in_channels * kernel_h * kernel_w + int(self.has_bias)
 
+    def _batched(self, tensor: Tensor) -> Tensor:
+        return tensor.unsqueeze(0) if tensor.dim() == 3 else tensor  # (C, H, W): one sample
+
     def a_statistic(self, inputs: Tensor) -> tuple[Tensor, int]:
         conv = self.conv
-        if inputs.dim() == 3:  # unbatched input (C, H, W)
-            inputs = inputs.unsqueeze(0)
+        inputs = self._batched(inputs)
         total = inputs.new_zeros(self.a_dim, self.a_dim)
         n_rows = 0
         per_sample = max(1, inputs[:1].numel() * conv.kernel_size[0] * conv.kernel_size[1])
@@ -147,8 +157,6 @@ class Conv2dHelper(ModuleHelper):
         return total, n_rows
 
     def _output_rows(self, grad_output: Tensor) -> Tensor:
-        if grad_output.dim() == 3:
-            grad_output = grad_output.unsqueeze(0)
         return grad_output.transpose(1, -1).reshape(-1, self.g_dim)
 
 
