@@ -103,9 +103,8 @@ class CurvatureRecorder:
         if expanded.requires_grad:
 
             def hook(grad: Tensor) -> None:
-                if self.active:
-                    with torch.no_grad():
-                        self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach() * grad.shape[0]))
+                if self.active:  # statistics of detached tensors build no graph: no no_grad() needed
+                    self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach() * grad.shape[0]))
 
             expanded.register_hook(hook)
             self.targets.append(expanded)
@@ -246,7 +245,8 @@ class KFACOptimizer(Optimizer):
         self.last_trust_scale = 1.0  # ν of the last step, for logging
         self._recorder: CurvatureRecorder | None = None
         hook = _ForwardHook(self)
-        self._hooks = [h.module.register_forward_hook(hook) for h in self.registration.module_helpers]
+        for helper in self.registration.module_helpers:
+            helper.module.register_forward_hook(hook)
         self._helper_of = {id(h.module): h for h in self.registration.module_helpers}
 
     # ----------------------------------------------------------------------------------------------- recording
@@ -278,8 +278,8 @@ class KFACOptimizer(Optimizer):
         helper = self._helper_of.get(id(module))
         if helper is None:
             return
-        with torch.no_grad():
-            recorder.accumulator(helper.name).add_a(helper.a_statistic(inputs[0].detach()))
+        # statistics of detached tensors build no graph: no no_grad() context needed on this hot path
+        recorder.accumulator(helper.name).add_a(helper.a_statistic(inputs[0].detach()))
         if output.requires_grad:
             output.register_hook(self._output_grad_hook(recorder, helper))
             recorder.targets.append(output)
@@ -287,8 +287,7 @@ class KFACOptimizer(Optimizer):
     def _output_grad_hook(self, recorder: CurvatureRecorder, helper: ModuleHelper) -> Callable[[Tensor], None]:
         def hook(grad: Tensor) -> None:
             if recorder.active:  # a backward after the block has closed records nothing
-                with torch.no_grad():
-                    recorder.accumulator(helper.name).add_g(helper.g_statistic(grad.detach()))
+                recorder.accumulator(helper.name).add_g(helper.g_statistic(grad.detach()))
 
         return hook
 

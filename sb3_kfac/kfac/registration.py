@@ -64,14 +64,14 @@ def register(model: nn.Module, max_dense_dim: int) -> Registration:
                 f"KFACOptimizer: {type(module).__name__} '{name}' gets free-parameter Fisher blocks: {reason}.",
                 stacklevel=3,
             )
+        elif isinstance(module, _RECURRENT):  # its own warning: the reason differs from "type not supported"
+            warnings.warn(
+                f"KFACOptimizer: {type(module).__name__} '{name}' is recurrent; Kronecker factors are not defined "
+                "for weights reused across time steps, so its parameters get free-parameter Fisher blocks.",
+                stacklevel=3,
+            )
         elif not list(module.children()):
             unsupported.add(type(module).__name__)
-            if isinstance(module, _RECURRENT):
-                warnings.warn(
-                    f"KFACOptimizer: {type(module).__name__} '{name}' is recurrent; Kronecker factors are not defined "
-                    "for weights reused across time steps, so its parameters get free-parameter Fisher blocks.",
-                    stacklevel=3,
-                )
     for type_name in sorted(unsupported):
         warnings.warn(
             f"KFACOptimizer: module type {type_name} has no Kronecker factors (supported: Linear, Conv2d); its "
