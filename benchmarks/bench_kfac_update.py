@@ -5,6 +5,7 @@ Gauss-Newton critic, per-sample log_std), the PPO loss's backward, and ``step()`
 refreshed every ``inv_update_freq`` steps, are amortized by timing many consecutive updates. An Adam update
 is SB3 PPO's: one forward pass, the same loss's backward, gradient-norm clipping and ``Adam.step()``. Both
 run in this process, on one torch thread, interleaved in rounds so that drifts of the machine hit both.
+It also prints the time of each phase of both updates (fastest round), which is where the docs' table comes from.
 
     python benchmarks/bench_kfac_update.py [--batch 2048] [--rounds 15] [--updates 30]
 """
@@ -12,6 +13,7 @@ run in this process, on one torch thread, interleaved in rounds so that drifts o
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
@@ -23,6 +25,25 @@ from stable_baselines3 import PPO
 
 from sb3_kfac import KFACOptimizer
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
+
+
+class PhaseClock:
+    """Wall time per named phase of an update, accumulated between ``reset()`` calls."""
+
+    def __init__(self) -> None:
+        self.totals: dict[str, float] = {}
+        self.last = 0.0
+
+    def reset(self) -> None:
+        self.totals = {}
+
+    def start(self) -> None:
+        self.last = time.perf_counter()
+
+    def tick(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.totals[phase] = self.totals.get(phase, 0.0) + now - self.last
+        self.last = now
 
 
 def ppo_loss(distribution, values, actions, old_log_prob, advantages, returns, clip_range=0.2):
@@ -55,39 +76,63 @@ def main() -> None:
     kfac_policy = PPO("MlpPolicy", env, device="cpu", seed=0).policy
     kfac = KFACOptimizer(kfac_policy, lr=0.03, inv_update_freq=args.inv_update_freq)
 
+    clock = PhaseClock()
+
     def adam_update() -> None:
+        clock.start()
         distribution, values = policy_forward(adam_policy, batch["obs"])
+        clock.tick("forward pass")
         loss = ppo_loss(distribution, values, batch["actions"], batch["old_log_prob"], batch["advantages"], batch["returns"])
         adam_policy.optimizer.zero_grad()
+        clock.tick("training loss + zero_grad")
         loss.backward()
+        clock.tick("training loss backward")
         torch.nn.utils.clip_grad_norm_(adam_policy.parameters(), 0.5)
         adam_policy.optimizer.step()
+        clock.tick("step (Adam: clip + Adam.step)")
 
     def kfac_update() -> None:
+        clock.start()
         with kfac.record_curvature() as curvature:
             distribution, values = policy_forward(kfac_policy, batch["obs"], curvature)
-            curvature.backward(sampled_fisher_losses(distribution, values, vf_fisher_coef=1.0).mean(), retain_graph=True)
+            clock.tick("forward pass")
+            fisher_loss = sampled_fisher_losses(distribution, values, vf_fisher_coef=1.0).mean()
+            clock.tick("Fisher loss")
+            curvature.backward(fisher_loss, retain_graph=True)
+            clock.tick("Fisher backward + G")
+        clock.tick("merging the statistics")
         loss = ppo_loss(distribution, values, batch["actions"], batch["old_log_prob"], batch["advantages"], batch["returns"])
         kfac.zero_grad()
+        clock.tick("training loss + zero_grad")
         loss.backward()
+        clock.tick("training loss backward")
         kfac.step()
+        clock.tick("step (Adam: clip + Adam.step)")
 
-    def per_update_ms(update) -> float:
+    fastest_phases: dict[str, dict[str, float]] = {"adam": {}, "kfac": {}}
+
+    def per_update_ms(update, name: str) -> float:
+        clock.reset()
         start = time.perf_counter()
         for _ in range(args.updates):
             update()
-        return (time.perf_counter() - start) / args.updates * 1e3
+        elapsed = (time.perf_counter() - start) / args.updates * 1e3
+        for phase, total in clock.totals.items():
+            ms = total / args.updates * 1e3
+            fastest_phases[name][phase] = min(ms, fastest_phases[name].get(phase, math.inf))
+        return elapsed
 
-    for update in (adam_update, kfac_update):  # warm-up
-        per_update_ms(update)
+    for update, name in ((adam_update, "adam"), (kfac_update, "kfac")):  # warm-up
+        per_update_ms(update, name)
+    fastest_phases = {"adam": {}, "kfac": {}}
     adam_ms, kfac_ms = [], []
     for round_ in range(args.rounds):  # alternate which goes first, so that neither always runs on a warm cache
         if round_ % 2:
-            kfac_ms.append(per_update_ms(kfac_update))
-            adam_ms.append(per_update_ms(adam_update))
+            kfac_ms.append(per_update_ms(kfac_update, "kfac"))
+            adam_ms.append(per_update_ms(adam_update, "adam"))
         else:
-            adam_ms.append(per_update_ms(adam_update))
-            kfac_ms.append(per_update_ms(kfac_update))
+            adam_ms.append(per_update_ms(adam_update, "adam"))
+            kfac_ms.append(per_update_ms(kfac_update, "kfac"))
     ratios = [k / a for k, a in zip(kfac_ms, adam_ms)]
 
     print(
@@ -101,6 +146,10 @@ def main() -> None:
         f"ratio K-FAC/Adam: median {statistics.median(ratios):.2f} over rounds (min {min(ratios):.2f}, max {max(ratios):.2f});"
     )
     print(f"                  fastest round of each: {min(kfac_ms) / min(adam_ms):.2f}")
+    print("per phase, ms per update, fastest round (K-FAC | Adam):")
+    for phase in fastest_phases["kfac"]:
+        adam = fastest_phases["adam"].get(phase)
+        print(f"  {phase:32s} {fastest_phases['kfac'][phase]:6.2f} | " + ("     -" if adam is None else f"{adam:6.2f}"))
     assert kfac.skipped_steps == 0, "the benchmark must time real steps"
 
 
