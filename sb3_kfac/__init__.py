@@ -2,9 +2,13 @@
 
 import os
 
+from sb3_kfac.acktr import ACKTR
+from sb3_kfac.common.callbacks import KLAdaptiveLR
 from sb3_kfac.kfac import KFACOptimizer
+from sb3_kfac.ppo_kfac import PPOKFAC
+from sb3_kfac.ppo_sgd import PPOSGD
 
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _file:
     __version__ = _file.read().strip()
 
-__all__ = ["KFACOptimizer", "__version__"]
+__all__ = ["ACKTR", "KFACOptimizer", "KLAdaptiveLR", "PPOKFAC", "PPOSGD", "__version__"]

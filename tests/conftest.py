@@ -9,3 +9,7 @@ def float64():
     torch.set_default_dtype(torch.float64)
     yield
     torch.set_default_dtype(previous)
+
+
+# two pytest-xdist workers on two cores: one torch thread each, not two fighting over a core
+torch.set_num_threads(1)

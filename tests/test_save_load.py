@@ -1,96 +1,112 @@
-"""state_dict round trips through torch.save / torch.load(weights_only=True) and across devices."""
-
-from __future__ import annotations
+"""save/load restores the parameters, the K-FAC state and the adapted learning rate, and training continues."""
 
 import copy
-import io
 
+import numpy as np
 import pytest
 import torch
-from torch import nn
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import set_random_seed
 
-from sb3_kfac import KFACOptimizer
+from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
 
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
 
-class Policy(nn.Module):
-    def __init__(self) -> None:
-        super().__init__()
-        self.net = nn.Sequential(nn.Linear(4, 8), nn.Tanh(), nn.Linear(8, 2))
-        self.log_std = nn.Parameter(torch.zeros(2))
+def kfac_state(model):
+    opt = model.policy.optimizer
+    factors = {
+        name: [(f.value, f.eigvecs, f.eigvals) for f in pair]
+        for name, pair in opt.factors.items()
+        if pair[1].value is not None
+    }
+    momentum = {id_: state["momentum_buffer"] for id_, state in enumerate(opt.state.values())}
+    return factors, momentum, opt.param_groups[0]["lr"], opt.steps
 
 
-def update(model: Policy, opt: KFACOptimizer, seed: int) -> None:
-    device = model.log_std.device
-    generator = torch.Generator().manual_seed(seed)
-    x = torch.randn(32, 4, generator=generator).to(device)
-    noise = torch.randn(32, 2, generator=generator).to(device)
-    with opt.record_curvature() as curvature:
-        mean = model.net(x)
-        actions = (mean + noise * model.log_std.exp()).detach()
-        nll = (0.5 * ((actions - mean) / model.log_std.exp()) ** 2 + model.log_std).sum(1)
-        curvature.backward_per_sample(nll, retain_graph=True)
-    opt.zero_grad()
-    ((mean - 1.0) ** 2).mean().add(model.log_std.square().sum()).backward()
-    opt.step()
-
-
-def make(inv_update_freq: int = 3) -> tuple[Policy, KFACOptimizer]:
-    torch.manual_seed(0)
-    model = Policy()
-    return model, KFACOptimizer(model, lr=0.1, momentum=0.9, inv_update_freq=inv_update_freq, weight_decay=1e-3)
-
-
-@pytest.mark.parametrize("device", DEVICES)
-def test_round_trip_through_weights_only_load_continues_identically(device):
-    model, opt = make()
-    for seed in range(4):  # 4 steps with inv_update_freq 3: the eigenbases in use are one step stale
-        update(model, opt, seed)
-    buffer = io.BytesIO()
-    torch.save({"model": model.state_dict(), "opt": opt.state_dict()}, buffer)
-    buffer.seek(0)
-    saved = torch.load(buffer, weights_only=True)
-
-    restored = Policy().to(device)
-    restored.load_state_dict(saved["model"])
-    restored_opt = KFACOptimizer(restored, lr=0.1, momentum=0.9, inv_update_freq=3, weight_decay=1e-3)
-    restored_opt.load_state_dict(saved["opt"])
-    assert restored_opt.steps == 4
-    for name, (a, g) in opt.factors.items():
-        ra, rg = restored_opt.factors[name]
-        for mine, theirs in [(a.value, ra.value), (g.value, rg.value), (g.eigvecs, rg.eigvecs), (a.eigvals, ra.eigvals)]:
-            assert theirs.device.type == device
-            torch.testing.assert_close(theirs.cpu(), mine)
-
-    for seed in range(4, 6):
-        update(model, opt, seed)
-        update(restored, restored_opt, seed)
-    for p, q in zip(model.parameters(), restored.parameters()):
-        torch.testing.assert_close(q.detach().cpu(), p.detach(), rtol=1e-5, atol=1e-6)
+def assert_same_tensors(a, b):
+    if isinstance(a, torch.Tensor):
+        torch.testing.assert_close(a.cpu(), b.cpu(), rtol=0, atol=0)
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert_same_tensors(a[key], b[key])
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            assert_same_tensors(x, y)
+    else:
+        assert a == b
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_training_continues_after_moving_the_model(device):
-    model, opt = make(inv_update_freq=1)
-    reference = copy.deepcopy(model)
-    reference_opt = KFACOptimizer(reference, lr=0.1, momentum=0.9, inv_update_freq=1, weight_decay=1e-3)
-    for seed in range(2):
-        update(model, opt, seed)
-        update(reference, reference_opt, seed)
-    model.to(device)
-    update(model, opt, 2)
-    update(reference, reference_opt, 2)
-    for a, g in opt.factors.values():
-        assert a.value.device.type == device and g.value.device.type == device
-    for p, q in zip(model.parameters(), reference.parameters()):
-        torch.testing.assert_close(p.detach().cpu(), q.detach(), rtol=1e-5, atol=1e-6)
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_round_trip_restores_kfac_state_and_continues_identically(algo, device, tmp_path):
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, device=device, kfac_kwargs=dict(inv_update_freq=3))
+    model.learn(4 * 128)  # 4 steps (PPOKFAC: 8) with eigenbases every 3: stale ones are in use
+    assert model.policy.optimizer.param_groups[0]["lr"] != 0.03  # adapted
+    model.save(tmp_path / "model.zip")
+    loaded = algo.load(tmp_path / "model.zip", device=device)
+
+    assert_same_tensors(kfac_state(model), kfac_state(loaded))
+    assert_same_tensors(model.policy.state_dict(), loaded.policy.state_dict())
+    assert loaded.kl_after_update == model.kl_after_update
+    assert loaded.kfac_kwargs == model.kfac_kwargs
+
+    # the same rollout and random numbers: the next update is the same, so training continued with the state
+    loaded.rollout_buffer = copy.deepcopy(model.rollout_buffer)
+    loaded._current_progress_remaining = model._current_progress_remaining
+    for m in (model, loaded):
+        m.set_logger(model.logger)
+        set_random_seed(7)  # numpy shuffles the batch, torch samples the Fisher's actions
+        m.train()
+    assert_same_tensors(model.policy.state_dict(), loaded.policy.state_dict())
+    assert_same_tensors(kfac_state(model), kfac_state(loaded))
 
 
-def test_loading_a_state_dict_of_another_model_names_the_blocks():
-    _, opt = make()
-    other = KFACOptimizer(nn.Linear(3, 3))
-    with pytest.raises(ValueError, match="saved blocks do not match"):
-        opt.load_state_dict(other.state_dict())
-    with pytest.raises(ValueError, match="no 'kfac' entry"):
-        opt.load_state_dict(torch.optim.SGD(nn.Linear(1, 1).parameters(), lr=1).state_dict())
+def test_learning_continues_after_load_with_the_adapted_rate(tmp_path):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, adaptive_lr_kwargs=dict(delta=10.0))
+    model.learn(2 * 128)
+    model.save(tmp_path / "model.zip")
+    loaded = PPOKFAC.load(tmp_path / "model.zip", env=model.get_env())
+    assert loaded.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.03 * 1.5**2)
+    loaded.learn(2 * 128, reset_num_timesteps=False)
+    # always below the band: two more increases, none for the loaded model's earlier updates
+    assert loaded.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.03 * 1.5**4)
+    assert loaded.policy.optimizer.steps == 8
+
+
+def test_pposgd_round_trip(tmp_path):
+    model = PPOSGD("MlpPolicy", "Pendulum-v1", n_steps=128, batch_size=64, seed=0)
+    model.learn(256)
+    model.save(tmp_path / "model.zip")
+    loaded = PPOSGD.load(tmp_path / "model.zip")
+    assert_same_tensors(model.policy.state_dict(), loaded.policy.state_dict())
+    assert loaded.lr_schedule(0.5) == pytest.approx(1.5e-4)
+
+
+def test_a_numerical_failure_never_reaches_the_parameters_or_the_file(tmp_path, caplog):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
+    model.learn(64)
+    before = copy.deepcopy(model.policy.state_dict())
+
+    class Poison(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.model.rollout_buffer.returns[3] = np.inf
+            self.model.rollout_buffer.advantages[5] = np.nan
+
+    with caplog.at_level("WARNING"):
+        model.learn(64, callback=Poison(), reset_num_timesteps=False)
+    assert "step skipped" in caplog.text
+    assert model.policy.optimizer.skipped_steps == 2  # both epochs
+    assert_same_tensors(before, model.policy.state_dict())
+    model.save(tmp_path / "model.zip")
+    loaded = PPOKFAC.load(tmp_path / "model.zip")
+    for name, tensor in loaded.policy.state_dict().items():
+        assert torch.isfinite(tensor).all(), name
+    for name, (a, g) in loaded.policy.optimizer.factors.items():
+        for factor in (a, g):
+            assert factor.value is None or torch.isfinite(factor.value).all(), name

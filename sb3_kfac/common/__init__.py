@@ -1,1 +1,1 @@
-"""SB3-aware pieces shared by the algorithms: Fisher losses for SB3 policies."""
+"""SB3-aware pieces shared by the algorithms: Fisher losses, the one K-FAC update, the KL-adaptive learning rate."""

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import torch
-from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution
+from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, StateDependentNoiseDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs
-from torch import Tensor
+from torch import Tensor, nn
+from torch.distributions import Normal
 
 from sb3_kfac.kfac import CurvatureRecorder
 
@@ -21,9 +22,9 @@ def policy_forward(
 
     :param policy: the SB3 actor-critic policy
     :param obs: a batch of observations
-    :param curvature: the recorder of the enclosing ``record_curvature`` block; with it, a state-independent
-        ``log_std`` enters the distribution as a per-sample view so that its exact Fisher block is recorded
-        from the ordinary backward pass
+    :param curvature: the recorder of the enclosing ``record_curvature`` block; with it, ``log_std`` (of the
+        diagonal Gaussian or of gSDE) enters the distribution as a per-sample view so that its exact Fisher
+        block is recorded from the ordinary backward pass
     """
     features = policy.extract_features(obs)
     if policy.share_features_extractor:
@@ -33,11 +34,35 @@ def policy_forward(
         latent_pi = policy.mlp_extractor.forward_actor(pi_features)
         latent_vf = policy.mlp_extractor.forward_critic(vf_features)
     values = policy.value_net(latent_vf).flatten()
-    if curvature is not None and isinstance(policy.action_dist, DiagGaussianDistribution):
-        mean_actions = policy.action_net(latent_pi)
+    if curvature is None:
+        return policy._get_action_dist_from_latent(latent_pi), values
+    mean_actions = policy.action_net(latent_pi)
+    if isinstance(policy.action_dist, DiagGaussianDistribution):
         log_std = curvature.per_sample(policy.log_std, mean_actions.shape[0])
         return policy.action_dist.proba_distribution(mean_actions, log_std), values
+    if isinstance(policy.action_dist, StateDependentNoiseDistribution):
+        return _per_sample_sde_distribution(policy.action_dist, mean_actions, policy.log_std, latent_pi, curvature), values
     return policy._get_action_dist_from_latent(latent_pi), values
+
+
+def _per_sample_sde_distribution(
+    dist: StateDependentNoiseDistribution,
+    mean_actions: Tensor,
+    log_std: nn.Parameter,
+    latent_sde: Tensor,
+    curvature: CurvatureRecorder,
+) -> StateDependentNoiseDistribution:
+    """gSDE's ``proba_distribution`` with ``log_std`` as a per-sample view.
+
+    gSDE's variance σ²ᵢⱼ = Σₖ zᵢₖ² σ(θ)ₖⱼ² mixes ``log_std`` θ with the latent features zᵢ through a matrix
+    product, so the parameter does not broadcast over the batch; computed with a (B, *θ.shape) view instead
+    (B·k·j multiply-adds, as cheap as the product), the view's gradient rows are the per-sample gradients.
+    """
+    dist._latent_sde = latent_sde if dist.learn_features else latent_sde.detach()
+    std = dist.get_std(curvature.per_sample(log_std, mean_actions.shape[0]))  # (B, k, j)
+    variance = torch.einsum("bk,bkj->bj", dist._latent_sde**2, std**2)
+    dist.distribution = Normal(mean_actions, torch.sqrt(variance + dist.epsilon))
+    return dist
 
 
 def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_coef: float) -> Tensor:
@@ -54,6 +79,13 @@ def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_
     :return: per-sample losses, shape (B,)
     """
     with torch.no_grad():
-        actions = distribution.sample()
+        if isinstance(distribution, StateDependentNoiseDistribution):
+            # gSDE's sample() draws from one exploration matrix shared by the batch: correlated across states.
+            # The Fisher needs independent draws from each state's marginal, the Gaussian it defines.
+            actions = distribution.distribution.sample()
+            if distribution.bijector is not None:
+                actions = distribution.bijector.forward(actions)
+        else:
+            actions = distribution.sample()
         noisy_values = values + torch.randn_like(values)
     return -distribution.log_prob(actions) + vf_fisher_coef * (values - noisy_values).pow(2)

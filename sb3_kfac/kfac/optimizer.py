@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import weakref
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -74,6 +74,7 @@ class CurvatureRecorder:
         self.accumulators: dict[str, _Accumulator] = {}
         self.paused = False  # True during the vectorized per-sample pass, whose gradients are not the G statistic
         self.targets: list[Tensor] = []  # recorded outputs and per-sample views: what backward() differentiates
+        self.per_sample_params: list[nn.Parameter] = []  # free parameters that entered through per_sample()
 
     @property
     def active(self) -> bool:
@@ -108,6 +109,7 @@ class CurvatureRecorder:
 
             expanded.register_hook(hook)
             self.targets.append(expanded)
+            self.per_sample_params.append(param)
         return expanded
 
     def add_per_sample_grads(self, grads: Mapping[nn.Parameter, Tensor]) -> None:
@@ -137,19 +139,26 @@ class CurvatureRecorder:
             raise RuntimeError("CurvatureRecorder.backward: no registered layer ran a forward pass in this block")
         torch.autograd.grad(loss, self.targets, retain_graph=bool(retain_graph), allow_unused=True)
 
-    def backward_per_sample(self, losses: Tensor, retain_graph: bool | None = None) -> None:
+    def backward_per_sample(
+        self, losses: Tensor, retain_graph: bool | None = None, params: Sequence[nn.Parameter] | None = None
+    ) -> None:
         """Backward the mean of per-sample Fisher losses and record the free parameters' exact blocks.
 
         The free parameters' per-sample gradients come from one vectorized (``is_grads_batched``) backward
         pass restricted to the graph between the losses and those parameters; its cost grows with B², so
-        prefer :meth:`per_sample` where the parameter broadcasts over the batch.
+        prefer :meth:`per_sample` where the parameter broadcasts over the batch. Like :meth:`backward`, it
+        leaves ``.grad`` alone.
 
         :param losses: per-sample Fisher losses ℓᵢ, shape (B,)
-        :param retain_graph: passed to the final ``backward`` of the mean
+        :param retain_graph: keep the graph for the training loss's backward (default: False)
+        :param params: the free parameters to record this way (default: all of them); the others must come
+            through :meth:`per_sample` views or :meth:`add_per_sample_grads`
         """
         if losses.dim() != 1:
             raise ValueError(f"backward_per_sample: losses must have shape (B,), got {tuple(losses.shape)}")
-        free = [h.params[0] for h in self._optimizer.registration.free_helpers]
+        free = [h.params[0] for h in self._optimizer.registration.free_helpers] if params is None else list(params)
+        for param in free:
+            self._free_helper(param, "backward_per_sample")
         if free:
             eye = torch.eye(losses.shape[0], device=losses.device, dtype=losses.dtype)
             self.paused = True
@@ -160,7 +169,8 @@ class CurvatureRecorder:
             finally:
                 self.paused = False
             self.add_per_sample_grads({p: g for p, g in zip(free, grads) if g is not None})
-        losses.mean().backward(retain_graph=retain_graph)
+        if self.targets:
+            self.backward(losses.mean(), retain_graph=retain_graph)
 
 
 class _ForwardHook:
@@ -190,7 +200,7 @@ class KFACOptimizer(Optimizer):
 
     :param model: the module whose trainable parameters are optimized; ``nn.Linear`` and ``nn.Conv2d`` get
         Kronecker factors, every other parameter an exact per-sample Fisher block
-    :param lr: learning rate η (> 0)
+    :param lr: learning rate η (≥ 0; 0, where a decaying schedule ends, leaves the parameters unchanged)
     :param momentum: heavy-ball momentum m in [0, 1): buf ← m·buf + ν·V, θ ← θ − η·buf
     :param stat_decay: running-average decay d in [0, 1) of the factors: S ← d·S + (1−d)·S_new
     :param damping: Tikhonov damping λ ≥ 0, exact in the eigenbasis: (A ⊗ G + λI)⁻¹
@@ -216,7 +226,7 @@ class KFACOptimizer(Optimizer):
     ) -> None:
         if not isinstance(model, nn.Module):
             raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
-        _check("lr", lr, lr > 0, "> 0")
+        _check("lr", lr, lr >= 0, ">= 0")
         _check("momentum", momentum, 0 <= momentum < 1, "in [0, 1)")
         _check("stat_decay", stat_decay, 0 <= stat_decay < 1, "in [0, 1)")
         _check("damping", damping, damping >= 0, ">= 0")
@@ -361,7 +371,7 @@ class KFACOptimizer(Optimizer):
             self._skip("non-finite gradient or natural gradient")
             return loss
         nu = 1.0
-        if kl_clip is not None and vg_sum > 0:
+        if kl_clip is not None and vg_sum > 0 and lr > 0:  # lr = 0: the end of a schedule decayed to 0
             nu = min(1.0, math.sqrt(kl_clip / (lr**2 * vg_sum)))
         self.last_trust_scale = nu
 

@@ -12,7 +12,6 @@ from sb3_kfac import KFACOptimizer
 @pytest.mark.parametrize(
     "kwargs, name",
     [
-        (dict(lr=0.0), "lr"),
         (dict(lr=-1.0), "lr"),
         (dict(damping=-1e-3), "damping"),
         (dict(stat_decay=1.0), "stat_decay"),

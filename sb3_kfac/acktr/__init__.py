@@ -1,0 +1,5 @@
+"""ACKTR."""
+
+from sb3_kfac.acktr.acktr import ACKTR
+
+__all__ = ["ACKTR"]

@@ -1,0 +1,95 @@
+"""The report's KL-adaptive learning rate, as an SB3 callback."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+logger = logging.getLogger(__name__)
+
+
+class KLAdaptiveLR(BaseCallback):
+    """Adapt the learning rate η after each policy update from the KL it caused (Song & Wu, Sec. 3.2).
+
+    With the measured KL = mean over the batch of KL(π_old ‖ π_new) (SB3's ``kl_divergence``, so every action
+    distribution works): KL ≥ 2δ → η ← η / factor; KL ≤ δ / 2 → η ← factor · η; otherwise η is kept. η stays
+    in [min_lr, max_lr]. The new η is written into the optimizer, whose state is saved with the model.
+
+    PPOKFAC and ACKTR add this callback to ``learn()`` themselves when ``adaptive_lr=True`` (the default),
+    configured by their ``adaptive_lr_kwargs``; passing one in ``callback`` replaces theirs. It needs an
+    algorithm that measures the KL of its update (``kl_after_update``) and does not overwrite η from a
+    schedule, which SB3's own PPO and A2C do at every ``train()``.
+
+    :param delta: the trust-region target δ > 0
+    :param factor: the adaptation factor (> 1)
+    :param min_lr: lower bound of η (> 0)
+    :param max_lr: upper bound of η (≥ min_lr)
+    :param verbose: 1 prints every change of η
+    """
+
+    def __init__(
+        self, delta: float = 0.002, factor: float = 1.5, min_lr: float = 1e-8, max_lr: float = 1.0, verbose: int = 0
+    ) -> None:
+        super().__init__(verbose)
+        _check("delta", delta, delta > 0, "> 0")
+        _check("factor", factor, factor > 1, "> 1")
+        _check("min_lr", min_lr, min_lr > 0, "> 0")
+        _check("max_lr", max_lr, max_lr >= min_lr, f">= min_lr ({min_lr})")
+        self.delta = delta
+        self.factor = factor
+        self.min_lr = min_lr
+        self.max_lr = max_lr
+        self._seen_updates = 0
+
+    def adapted(self, lr: float, kl: float) -> float:
+        """The learning rate after an update with learning rate ``lr`` that caused a KL of ``kl``."""
+        if kl >= 2 * self.delta:
+            lr = lr / self.factor
+        elif kl <= self.delta / 2:
+            lr = lr * self.factor
+        return min(max(lr, self.min_lr), self.max_lr)
+
+    def _init_callback(self) -> None:
+        if not getattr(self.model, "adaptive_lr", False) or not hasattr(self.model, "kl_after_update"):
+            raise ValueError(
+                f"KLAdaptiveLR needs an algorithm that measures its update's KL and keeps the adapted learning rate: "
+                f"PPOKFAC or ACKTR with adaptive_lr=True (got {type(self.model).__name__}"
+                + (" with adaptive_lr=False)" if hasattr(self.model, "adaptive_lr") else ")")
+            )
+        # updates before this learn() call (a loaded model's) were adapted for already
+        self._seen_updates = self.model._n_updates
+
+    def _on_step(self) -> bool:
+        return True
+
+    # SB3 has no callback event after train(): the next rollout's start, and the end of training, follow it
+    def _on_rollout_start(self) -> None:
+        self._adapt()
+
+    def _on_training_end(self) -> None:
+        self._adapt()
+
+    def _adapt(self) -> None:
+        if self.model._n_updates == self._seen_updates:
+            return
+        self._seen_updates = self.model._n_updates
+        kl = self.model.kl_after_update  # type: ignore[attr-defined]
+        if kl is None:  # no step was taken (all were skipped): nothing to learn about η
+            return
+        if not math.isfinite(kl):
+            logger.warning("KLAdaptiveLR: non-finite KL %s after the update; learning rate kept", kl)
+            return
+        optimizer = self.model.policy.optimizer
+        lr = optimizer.param_groups[0]["lr"]
+        new_lr = self.adapted(lr, kl)
+        for group in optimizer.param_groups:
+            group["lr"] = new_lr
+        if self.verbose >= 1 and new_lr != lr:
+            print(f"KLAdaptiveLR: KL {kl:.5f} (delta {self.delta}): learning rate {lr:.5g} -> {new_lr:.5g}")
+
+
+def _check(name: str, value: float, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"KLAdaptiveLR: invalid {name}={value!r}; allowed: {allowed}")

@@ -1,0 +1,254 @@
+"""The one K-FAC update that PPOKFAC and ACKTR share, and what both add to SB3's on-policy algorithms.
+
+One update, top to bottom (``KFACAlgorithm._kfac_train``):
+
+1. Keep the policy before the update, π_old, to measure the update's KL at the end.
+2. For each epoch and each batch (the whole rollout by default): inside ``record_curvature``, one forward
+   pass gives the action distribution and the values; the Fisher loss of actions sampled from the
+   *current* policy plus the critic's Gauss-Newton term records the factors (``kfac_step``).
+3. The training loss of the algorithm (PPO's clipped surrogate, or A2C's policy gradient) is computed on the
+   same forward pass, and its gradient gets one K-FAC trust-region step.
+4. Measure KL(π_old ‖ π_new) over the batch: logged, and read by :class:`KLAdaptiveLR` to adapt η.
+
+ACKTR is this update with one epoch and A2C's loss; with the whole batch and one epoch, PPO's ratio is 1
+and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_epochs=1``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.distributions import Distribution, kl_divergence, sum_independent_dims
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.type_aliases import MaybeCallback
+from stable_baselines3.common.utils import explained_variance
+from torch import Tensor
+
+from sb3_kfac.common.callbacks import KLAdaptiveLR
+from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
+from sb3_kfac.kfac import KFACOptimizer
+
+# the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4)
+KFAC_DEFAULTS: dict[str, Any] = dict(
+    momentum=0.9, stat_decay=0.99, damping=1e-2, kl_clip=1e-2, weight_decay=3e-4, inv_update_freq=2, max_dense_dim=1024
+)
+
+# the training loss of one batch: (batch, distribution, values) -> (loss, metrics to log), or None to stop
+# the update before this step (PPO's ``target_kl`` early stopping)
+TrainingLoss = Callable[[Any, Distribution, Tensor], "tuple[Tensor, dict[str, float]] | None"]
+
+
+def kfac_step(
+    policy: ActorCriticPolicy,
+    optimizer: KFACOptimizer,
+    batch: Any,
+    training_loss: TrainingLoss,
+    vf_fisher_coef: float,
+    max_grad_norm: float | None = None,
+) -> dict[str, float] | None:
+    """Record the true Fisher on ``batch``, then take one K-FAC step on the training loss's gradient.
+
+    :param policy: the actor-critic policy (its optimizer is ``optimizer``)
+    :param optimizer: the K-FAC optimizer of ``policy``
+    :param batch: rollout samples with ``observations`` (what ``training_loss`` needs besides)
+    :param training_loss: the algorithm's loss on the batch, computed from this step's forward pass
+    :param vf_fisher_coef: weight of the critic's Gauss-Newton term in the Fisher loss
+    :param max_grad_norm: clip the gradient to this norm before preconditioning (None: no clipping)
+    :return: the training loss's metrics, or None when ``training_loss`` stopped the update (no step taken)
+    """
+    with optimizer.record_curvature() as curvature:
+        distribution, values = policy_forward(policy, batch.observations, curvature)
+        fisher_losses = sampled_fisher_losses(distribution, values, vf_fisher_coef)
+        # free parameters other than log_std (a custom module's) need the vectorized per-sample pass
+        viewed = {id(p) for p in curvature.per_sample_params}
+        others = [h.params[0] for h in optimizer.registration.free_helpers if id(h.params[0]) not in viewed]
+        if others:
+            curvature.backward_per_sample(fisher_losses, retain_graph=True, params=others)
+        else:
+            curvature.backward(fisher_losses.mean(), retain_graph=True)
+    result = training_loss(batch, distribution, values)
+    if result is None:
+        return None
+    loss, metrics = result
+    optimizer.zero_grad()
+    loss.backward()
+    if max_grad_norm is not None:
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), max_grad_norm)
+    optimizer.step()
+    return metrics
+
+
+def mean_kl(old: Distribution, new: Distribution) -> float:
+    """Mean over the batch of KL(old ‖ new), summed over independent action dimensions."""
+    kl = kl_divergence(old, new)
+    if kl.dim() > 1:
+        kl = sum_independent_dims(kl)
+    return kl.mean().item()
+
+
+def batch_actions(action_space: spaces.Space, actions: Tensor) -> Tensor:
+    """Rollout actions as the distribution's ``log_prob`` takes them (Discrete: a flat long tensor)."""
+    return actions.long().flatten() if isinstance(action_space, spaces.Discrete) else actions
+
+
+class KFACAlgorithm(OnPolicyAlgorithm):
+    """What PPOKFAC and ACKTR add to SB3's PPO and A2C: the K-FAC optimizer, its update, the adaptive η.
+
+    Subclasses call :meth:`_init_kfac` before SB3's ``__init__`` (which may build the model) and implement
+    ``train()`` as one call of :meth:`_kfac_train` with their loss.
+    """
+
+    policy: ActorCriticPolicy
+    rollout_buffer: RolloutBuffer
+    # set by _init_kfac
+    vf_fisher_coef: float
+    adaptive_lr: bool
+    adaptive_lr_kwargs: dict[str, Any]
+    kfac_kwargs: dict[str, Any]
+    kl_after_update: float | None
+
+    def _init_kfac(
+        self,
+        algorithm: str,
+        learning_rate: Any,
+        vf_fisher_coef: float,
+        adaptive_lr: bool,
+        adaptive_lr_kwargs: dict[str, Any] | None,
+        kfac_kwargs: dict[str, Any] | None,
+        policy_kwargs: dict[str, Any] | None,
+    ) -> None:
+        if isinstance(learning_rate, (int, float)):
+            _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
+        elif not callable(learning_rate):
+            _check(algorithm, "learning_rate", learning_rate, False, "a float > 0 or a schedule")
+        elif adaptive_lr:
+            warnings.warn(
+                f"{algorithm}: learning_rate is a schedule but adaptive_lr=True: only its initial value is used, as "
+                "the initial learning rate that KLAdaptiveLR adapts. Pass adaptive_lr=False to follow the schedule.",
+                stacklevel=3,
+            )
+        _check(algorithm, "vf_fisher_coef", vf_fisher_coef, vf_fisher_coef >= 0, ">= 0")
+        kfac_kwargs = dict(kfac_kwargs or {})
+        unknown = set(kfac_kwargs) - set(KFAC_DEFAULTS)
+        if unknown:
+            raise ValueError(
+                f"{algorithm}: unknown kfac_kwargs {sorted(unknown)}; allowed: {sorted(KFAC_DEFAULTS)} "
+                "(the learning rate is `learning_rate`)"
+            )
+        adaptive_lr_kwargs = dict(adaptive_lr_kwargs or {})
+        KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
+        for key in ("optimizer_class", "optimizer_kwargs"):
+            if policy_kwargs and key in policy_kwargs:
+                warnings.warn(
+                    f"{algorithm}: policy_kwargs['{key}'] is not used: {algorithm} optimizes with KFACOptimizer, "
+                    "configured by `kfac_kwargs` (and `learning_rate`).",
+                    stacklevel=3,
+                )
+        self.vf_fisher_coef = vf_fisher_coef
+        self.adaptive_lr = adaptive_lr
+        self.adaptive_lr_kwargs = adaptive_lr_kwargs
+        self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
+        self.kl_after_update = None
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if not isinstance(self.policy, ActorCriticPolicy):
+            raise ValueError(
+                f"{type(self).__name__}: the policy must be an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
+                f"MultiInputPolicy or a subclass), got {type(self.policy).__name__}"
+            )
+        # SB3 builds the policy's optimizer from its parameters only; K-FAC needs the modules, so it replaces it
+        try:
+            self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
+        except ValueError as error:
+            raise ValueError(f"{type(self).__name__}: {error}") from error
+
+    def _update_learning_rate(self, optimizers: torch.optim.Optimizer | list[torch.optim.Optimizer]) -> None:
+        if not self.adaptive_lr:
+            super()._update_learning_rate(optimizers)
+            return
+        # the adapted η lives in the optimizer (saved with it): the schedule must not overwrite it
+        self.logger.record("train/learning_rate", self.policy.optimizer.param_groups[0]["lr"])
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        if self.adaptive_lr and not _contains_kl_adaptive(callback):
+            others = [] if callback is None else callback if isinstance(callback, list) else [callback]
+            # plain functions are SB3's old-style callbacks: ConvertCallback is how SB3 itself runs them
+            converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
+            callback = [KLAdaptiveLR(**self.adaptive_lr_kwargs), *converted]
+        return super()._init_callback(callback, progress_bar)
+
+    @property
+    def kfac_optimizer(self) -> KFACOptimizer:
+        return self.policy.optimizer  # type: ignore[return-value]
+
+    def _kfac_train(self, n_epochs: int, batch_size: int | None, training_loss: TrainingLoss) -> None:
+        """The update: ``n_epochs`` passes over the rollout in batches of ``batch_size`` (None: whole)."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        optimizer = self.kfac_optimizer
+        skipped_before = optimizer.skipped_steps
+        whole = next(self.rollout_buffer.get(batch_size=None))
+        with torch.no_grad():
+            # SB3 policies reuse one Distribution object: the copy keeps the old distribution's tensors
+            old_distribution = copy.copy(self.policy.get_distribution(whole.observations))
+
+        metrics: dict[str, list[float]] = {}
+        stepped = 0
+        stop = False
+        for _ in range(n_epochs):
+            # a whole-batch update reuses the batch: its sample order (and so the random numbers each sample
+            # gets in the Fisher loss) is the same in every epoch and in ACKTR
+            batches = [whole] if batch_size is None else self.rollout_buffer.get(batch_size)
+            for batch in batches:
+                step_metrics = kfac_step(self.policy, optimizer, batch, training_loss, self.vf_fisher_coef, self.max_grad_norm)
+                if step_metrics is None:
+                    stop = True
+                    break
+                stepped += 1
+                for key, value in step_metrics.items():
+                    metrics.setdefault(key, []).append(value)
+            self._n_updates += 1
+            if stop:
+                break
+
+        took_a_step = optimizer.skipped_steps - skipped_before < stepped
+        with torch.no_grad():
+            self.kl_after_update = (
+                mean_kl(old_distribution, self.policy.get_distribution(whole.observations)) if took_a_step else None
+            )
+        for key, values in metrics.items():
+            self.logger.record(f"train/{key}", float(np.mean(values)))
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        self.logger.record("train/explained_variance", explained_var)
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", torch.exp(self.policy.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/kl", math.nan if self.kl_after_update is None else self.kl_after_update)
+        self.logger.record("train/trust_scale", optimizer.last_trust_scale)
+        self.logger.record("train/skipped_steps", optimizer.skipped_steps)
+        self.logger.record("train/eigh_failures", optimizer.eigh_failures)
+        self.logger.record("train/rejected_statistics", optimizer.rejected_statistics)
+
+
+def _contains_kl_adaptive(callback: object) -> bool:
+    if isinstance(callback, KLAdaptiveLR):
+        return True
+    if isinstance(callback, CallbackList):
+        return _contains_kl_adaptive(callback.callbacks)
+    return isinstance(callback, list) and any(_contains_kl_adaptive(c) for c in callback)
+
+
+def _check(algorithm: str, name: str, value: Any, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"{algorithm}: invalid {name}={value!r}; allowed: {allowed}")

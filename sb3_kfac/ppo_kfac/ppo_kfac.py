@@ -1,0 +1,206 @@
+"""PPOKFAC: PPO's clipped objective optimized with K-FAC natural gradients (Song & Wu)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import torch
+import torch.nn.functional as F
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from torch import Tensor
+
+from sb3_kfac.common.kfac_update import KFACAlgorithm, TrainingLoss, batch_actions
+
+SelfPPOKFAC = TypeVar("SelfPPOKFAC", bound="PPOKFAC")
+
+
+class PPOKFAC(KFACAlgorithm, PPO):
+    """PPO's clipped surrogate objective optimized by K-FAC, with the report's KL-adaptive learning rate.
+
+    Every keyword of SB3's :class:`~stable_baselines3.PPO` is accepted with its meaning; the defaults are the
+    report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03, δ = 0.002).
+    Each K-FAC step records the true Fisher from actions sampled from the current policy plus the critic's
+    Gauss-Newton term (``vf_fisher_coef``), then preconditions the gradient of PPO's loss.
+
+    :param policy: the policy model (MlpPolicy, CnnPolicy, MultiInputPolicy, or an ActorCriticPolicy subclass)
+    :param env: the environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: the initial learning rate η₀, adapted after each update when ``adaptive_lr``;
+        with ``adaptive_lr=False``, a constant or a schedule of the remaining progress as in SB3
+    :param n_steps: steps per environment per update (the batch is n_steps * n_envs)
+    :param batch_size: samples per K-FAC step; None (the default) takes the whole batch, as the report does
+    :param n_epochs: passes over the batch per update (≥ 1); one pass is ACKTR
+    :param gamma: discount factor
+    :param gae_lambda: GAE λ
+    :param clip_range: PPO's clipping parameter ε (a constant or a schedule)
+    :param clip_range_vf: clipping of the value function's change (None: no clipping), as in SB3's PPO
+    :param normalize_advantage: normalize the advantages of each batch
+    :param ent_coef: entropy coefficient of the loss
+    :param vf_coef: value-function coefficient of the loss
+    :param max_grad_norm: clip the gradient to this norm before K-FAC preconditions it; None (the default):
+        no clipping, since the trust region (``kfac_kwargs['kl_clip']``) already bounds the step
+    :param use_sde: use generalized State Dependent Exploration (gSDE)
+    :param sde_sample_freq: sample a new gSDE noise matrix every n steps (-1: only at the rollout's start)
+    :param rollout_buffer_class: rollout buffer class (None: chosen from the observation space)
+    :param rollout_buffer_kwargs: keyword arguments of the rollout buffer
+    :param target_kl: SB3's early stopping: stop the update's steps once the approximate KL of a batch
+        exceeds 1.5 * target_kl (None: off; the adaptive learning rate is the report's control of the KL)
+    :param stats_window_size: episodes averaged for the rollout logs
+    :param tensorboard_log: TensorBoard log folder (None: no logging)
+    :param policy_kwargs: keyword arguments of the policy; ``optimizer_class`` and ``optimizer_kwargs`` are
+        not used (K-FAC is configured by ``kfac_kwargs``)
+    :param verbose: 0 none, 1 info, 2 debug
+    :param seed: random seed
+    :param device: the torch device (cpu, cuda, auto)
+    :param vf_fisher_coef: weight of the critic's Gauss-Newton term in the Fisher loss (≥ 0)
+    :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
+    :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.002),
+        ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
+    :param kfac_kwargs: keyword arguments of :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults
+        momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
+        max_dense_dim 1024
+    :param _init_setup_model: whether to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": ActorCriticPolicy,
+        "CnnPolicy": ActorCriticCnnPolicy,
+        "MultiInputPolicy": MultiInputActorCriticPolicy,
+    }
+
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 0.03,
+        n_steps: int = 2048,
+        batch_size: int | None = None,
+        n_epochs: int = 2,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float | None = None,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        target_kl: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: torch.device | str = "auto",
+        vf_fisher_coef: float = 1.0,
+        adaptive_lr: bool = True,
+        adaptive_lr_kwargs: dict[str, Any] | None = None,
+        kfac_kwargs: dict[str, Any] | None = None,
+        _init_setup_model: bool = True,
+    ) -> None:
+        if not isinstance(n_epochs, int) or n_epochs < 1:
+            raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
+        if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 2):
+            raise ValueError(f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch) or an int >= 2")
+        if max_grad_norm is not None and not max_grad_norm > 0:
+            raise ValueError(f"PPOKFAC: invalid max_grad_norm={max_grad_norm!r}; allowed: None or > 0")
+        self._init_kfac("PPOKFAC", learning_rate, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            # SB3's checks want a size: the rollout's, which a whole-batch update uses
+            batch_size=n_steps if batch_size is None else batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            clip_range=clip_range,
+            clip_range_vf=clip_range_vf,
+            normalize_advantage=normalize_advantage,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            target_kl=target_kl,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+        self.batch_size = batch_size  # type: ignore[assignment]
+
+    def train(self) -> None:
+        """One update: ``n_epochs`` K-FAC steps (per batch) on PPO's clipped surrogate."""
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+            self.logger.record("train/clip_range_vf", clip_range_vf)
+        self._kfac_train(self.n_epochs, self.batch_size, self._clipped_surrogate(clip_range, clip_range_vf))
+        self.logger.record("train/clip_range", clip_range)
+
+    def _clipped_surrogate(self, clip_range: float, clip_range_vf: float | None) -> TrainingLoss:
+        def loss(batch: Any, distribution: Distribution, values: Tensor) -> tuple[Tensor, dict[str, float]] | None:
+            log_prob = distribution.log_prob(batch_actions(self.action_space, batch.actions))
+            advantages = batch.advantages
+            if self.normalize_advantage and len(advantages) > 1:
+                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+            ratio = torch.exp(log_prob - batch.old_log_prob)
+            policy_loss = -torch.min(
+                advantages * ratio, advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
+            ).mean()
+            values_pred = values
+            if clip_range_vf is not None:
+                values_pred = batch.old_values + torch.clamp(values - batch.old_values, -clip_range_vf, clip_range_vf)
+            value_loss = F.mse_loss(batch.returns, values_pred)
+            entropy = distribution.entropy()
+            entropy_loss = torch.mean(log_prob) if entropy is None else -torch.mean(entropy)
+            total = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+            with torch.no_grad():
+                log_ratio = log_prob - batch.old_log_prob
+                approx_kl = torch.mean((torch.exp(log_ratio) - 1) - log_ratio).item()
+            if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
+                if self.verbose >= 1:
+                    print(f"Early stopping at update {self._n_updates} due to reaching max kl: {approx_kl:.2f}")
+                return None
+            return total, {
+                "policy_gradient_loss": policy_loss.item(),
+                "value_loss": value_loss.item(),
+                "entropy_loss": entropy_loss.item(),
+                "approx_kl": approx_kl,
+                "clip_fraction": torch.mean((torch.abs(ratio - 1) > clip_range).float()).item(),
+                "loss": total.item(),
+            }
+
+        return loss
+
+    def learn(
+        self: SelfPPOKFAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "PPOKFAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfPPOKFAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

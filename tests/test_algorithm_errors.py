@@ -1,0 +1,102 @@
+"""Bad input to the algorithms: a ValueError naming the argument, or a warning for what K-FAC does not use."""
+
+import warnings
+
+import pytest
+import torch
+from stable_baselines3.common.policies import ActorCriticPolicy
+
+from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(learning_rate=0.0), "learning_rate"),
+        (dict(learning_rate=-0.1), "learning_rate"),
+        (dict(learning_rate="fast"), "learning_rate"),
+        (dict(vf_fisher_coef=-1.0), "vf_fisher_coef"),
+        (dict(max_grad_norm=0.0), "max_grad_norm"),
+        (dict(adaptive_lr_kwargs=dict(delta=0.0)), "delta"),
+        (dict(adaptive_lr_kwargs=dict(factor=0.5)), "factor"),
+        (dict(kfac_kwargs=dict(damping=-1.0)), "damping"),
+        (dict(kfac_kwargs=dict(kl_clip=0.0)), "kl_clip"),
+    ],
+)
+def test_invalid_values_name_the_argument(algo, kwargs, name):
+    with pytest.raises(ValueError, match=rf"invalid {name}=.*allowed"):
+        algo("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+
+
+@pytest.mark.parametrize("n_epochs", [0, -1, 1.5])
+def test_invalid_epochs(n_epochs):
+    with pytest.raises(ValueError, match="invalid n_epochs=.*allowed: an int >= 1"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_epochs=n_epochs)
+
+
+def test_invalid_batch_size():
+    with pytest.raises(ValueError, match="invalid batch_size=1"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", batch_size=1)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_unknown_kfac_kwargs_name_the_allowed_ones(algo):
+    with pytest.raises(ValueError, match=r"unknown kfac_kwargs \['lr'\]; allowed: .*damping"):
+        algo("MlpPolicy", "Pendulum-v1", kfac_kwargs=dict(lr=0.1))
+
+
+class FrozenPolicy(ActorCriticPolicy):
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        self.requires_grad_(False)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_policy_without_trainable_parameters(algo):
+    with pytest.raises(ValueError, match=f"{algo.__name__}: KFACOptimizer: model has no trainable parameters"):
+        algo(FrozenPolicy, "Pendulum-v1", n_steps=64)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_optimizer_in_policy_kwargs_warns_and_kfac_is_used(algo):
+    policy_kwargs = dict(optimizer_class=torch.optim.SGD, optimizer_kwargs=dict(momentum=0.5))
+    with pytest.warns(UserWarning) as record:
+        model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=policy_kwargs)
+    messages = [str(w.message) for w in record]
+    assert any("policy_kwargs['optimizer_class'] is not used" in m and "kfac_kwargs" in m for m in messages)
+    assert any("policy_kwargs['optimizer_kwargs'] is not used" in m for m in messages)
+    assert isinstance(model.policy.optimizer, KFACOptimizer)
+    model.learn(64)
+
+
+def test_rms_prop_warns_and_kfac_is_used():
+    with pytest.warns(UserWarning, match="use_rms_prop and rms_prop_eps are not used"):
+        model = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64, use_rms_prop=True)
+    assert isinstance(model.policy.optimizer, KFACOptimizer)
+    assert "optimizer_class" not in model.policy_kwargs
+    model.learn(64)
+
+
+def test_defaults_warn_about_nothing():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        PPOKFAC("MlpPolicy", "Pendulum-v1")
+        ACKTR("MlpPolicy", "Pendulum-v1")
+
+
+def test_max_grad_norm_clips_the_gradient_before_preconditioning():
+    """SB3's meaning, applied before K-FAC: the step's gradient has at most this norm (baselines ignored it)."""
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, max_grad_norm=1e-3)
+    norms = []
+    real_step = model.policy.optimizer.step
+
+    def step(*args, **kwargs):
+        grads = [p.grad for p in model.policy.parameters() if p.grad is not None]
+        norms.append(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads])).item())
+        return real_step(*args, **kwargs)
+
+    model.policy.optimizer.step = step
+    model.learn(128)
+    assert len(norms) == 4
+    assert max(norms) <= 1e-3 * (1 + 1e-5)

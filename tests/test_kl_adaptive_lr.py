@@ -1,0 +1,149 @@
+"""The report's learning-rate rule: KL >= 2δ -> η/1.5, KL <= δ/2 -> 1.5η, measured after every update."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.utils import LinearSchedule
+
+from sb3_kfac import ACKTR, PPOKFAC, KLAdaptiveLR
+
+
+@pytest.mark.parametrize(
+    "kl, expected",
+    [
+        (0.0041, 0.02),  # above the band
+        (0.004, 0.02),  # at 2δ: decrease
+        (0.0039, 0.03),  # inside
+        (0.0011, 0.03),  # inside
+        (0.001, 0.045),  # at δ/2: increase
+        (0.0, 0.045),  # below
+    ],
+)
+def test_rule_around_the_band(kl, expected):
+    assert KLAdaptiveLR(delta=0.002).adapted(0.03, kl) == pytest.approx(expected)
+
+
+def test_rule_bounds_and_factor():
+    rule = KLAdaptiveLR(delta=0.01, factor=2.0, min_lr=1e-3, max_lr=0.5)
+    assert rule.adapted(0.4, 0.0) == 0.5
+    assert rule.adapted(1.5e-3, 1.0) == 1e-3
+    assert rule.adapted(0.1, 1.0) == pytest.approx(0.05)
+
+
+class GaussianPolicyKL(BaseCallback):
+    """Measures each update's KL independently of the package: the Gaussian's mean and std by hand."""
+
+    def __init__(self, delta: float):
+        super().__init__()
+        self.delta = delta
+        self.before = None
+        self.checked = 0
+
+    def _gaussian(self, policy, obs):
+        with torch.no_grad():
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(obs))
+            return torch.distributions.Normal(mean, policy.log_std.exp().expand_as(mean))
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        obs = torch.as_tensor(self.model.rollout_buffer.observations.reshape(-1, 3))
+        lr = self.model.policy.optimizer.param_groups[0]["lr"]
+        self.before = (copy.deepcopy(self.model.policy), obs, lr)
+
+    def _on_rollout_start(self) -> None:
+        if self.before is None:
+            return
+        old_policy, obs, lr = self.before
+        kl = torch.distributions.kl_divergence(self._gaussian(old_policy, obs), self._gaussian(self.model.policy, obs))
+        kl = kl.sum(-1).mean().item()
+        expected = lr / 1.5 if kl >= 2 * self.delta else lr * 1.5 if kl <= self.delta / 2 else lr
+        # KLAdaptiveLR runs first, so the rate the next update will use is already set
+        assert self.model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(min(max(expected, 1e-8), 1.0))
+        assert self.model.kl_after_update == pytest.approx(kl, rel=1e-4, abs=1e-9)
+        self.checked += 1
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize("delta", [1e-9, 0.002, 10.0], ids=["always-above", "report", "always-below"])
+def test_learning_rate_follows_the_measured_kl(algo, delta):
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1, adaptive_lr_kwargs=dict(delta=delta))
+    check = GaussianPolicyKL(delta)
+    model.learn(5 * 128, callback=check)
+    assert check.checked == 4  # the fifth update's KL is applied at the end of training
+    lr = model.policy.optimizer.param_groups[0]["lr"]
+    if delta == 1e-9:  # the first updates are above the band (later ones, at a small η, may fall below it)
+        assert lr < 0.03 / 1.5**2
+    if delta == 10.0:
+        assert lr == pytest.approx(0.03 * 1.5**5)
+
+
+def test_a_user_callback_replaces_the_default_one():
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1)
+    model.learn(3 * 128, callback=[KLAdaptiveLR(delta=10.0)])  # always below: x1.5 per update, once per update
+    assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.03 * 1.5**3)
+
+
+def test_plain_schedule_when_adaptation_is_off():
+    schedule = LinearSchedule(0.05, 0.0, 1.0)
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1, learning_rate=schedule, adaptive_lr=False)
+    seen = []
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_start(self) -> None:
+            seen.append((self.model._current_progress_remaining, self.model.policy.optimizer.param_groups[0]["lr"]))
+
+    model.learn(4 * 128, callback=Record())
+    for progress, lr in seen[1:]:  # the rate of the update before each rollout: the schedule at its progress
+        assert lr == pytest.approx(schedule(progress))
+    assert len(seen) == 4
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.0  # the last update ran at progress 0
+    assert np.isfinite(model.policy.log_std.item())
+
+
+def test_schedule_with_adaptation_warns_and_starts_from_its_initial_value():
+    with pytest.warns(UserWarning, match="only its initial value"):
+        model = PPOKFAC("MlpPolicy", "Pendulum-v1", learning_rate=LinearSchedule(0.05, 0.0, 1.0), n_steps=64)
+    assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.05)
+
+
+def test_kl_adaptive_lr_refuses_an_algorithm_that_overwrites_the_rate():
+    with pytest.raises(ValueError, match="PPOKFAC or ACKTR with adaptive_lr=True"):
+        PPO("MlpPolicy", "Pendulum-v1", n_steps=64).learn(64, callback=KLAdaptiveLR())
+    with pytest.raises(ValueError, match="adaptive_lr=False"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, adaptive_lr=False).learn(64, callback=KLAdaptiveLR())
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [(dict(delta=0.0), "delta"), (dict(delta=-1.0), "delta"), (dict(factor=1.0), "factor"), (dict(min_lr=0.0), "min_lr")],
+)
+def test_invalid_rule_arguments(kwargs, name):
+    with pytest.raises(ValueError, match=f"invalid {name}="):
+        KLAdaptiveLR(**kwargs)
+    with pytest.raises(ValueError, match=f"invalid {name}="):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, adaptive_lr_kwargs=kwargs)
+
+
+def test_no_step_no_adaptation():
+    """An update whose steps were all skipped leaves the rate alone (its KL is 0 because nothing moved)."""
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
+
+    class Poison(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.model.rollout_buffer.advantages[:] = np.nan
+
+    model.learn(2 * 64, callback=Poison())
+    assert model.kl_after_update is None
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.03
