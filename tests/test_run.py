@@ -137,3 +137,41 @@ def test_minibatches_and_vec_envs(algo):
         assert model.policy.optimizer.steps == 2 * 3 * 2  # 2 updates of 3 epochs of 2 batches
     else:
         assert model.policy.optimizer.steps == 2
+
+
+def test_target_kl_stops_the_update_early():
+    """SB3's target_kl: a batch whose approximate KL exceeds 1.5 * target_kl gets no step, nor do later ones."""
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, n_epochs=4, seed=0, target_kl=1e-12)
+    model.learn(2 * 64)
+    # the first step of each update starts at the rollout's policy (KL 0); the second sees the first's KL
+    assert model.policy.optimizer.steps == 2
+    assert model._n_updates == 2 * 2  # as in SB3's PPO: the stopping epoch counts
+
+
+def test_an_sb3_script_with_callbacks_runs_unchanged(tmp_path):
+    """EvalCallback, CheckpointCallback, an old-style function callback, predict and evaluate_policy."""
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    calls = []
+
+    def old_style(locals_, globals_) -> bool:
+        calls.append(locals_["self"].num_timesteps)
+        return True
+
+    model = PPOKFAC("MlpPolicy", "CartPole-v1", n_steps=64, seed=0)
+    callbacks = [
+        EvalCallback(Monitor(gym.make("CartPole-v1")), eval_freq=64, n_eval_episodes=2, best_model_save_path=str(tmp_path)),
+        CheckpointCallback(save_freq=128, save_path=str(tmp_path), name_prefix="ckpt"),
+    ]
+    model.learn(256, callback=callbacks)
+    model.learn(64, callback=old_style, reset_num_timesteps=False)
+    assert calls
+    assert (tmp_path / "best_model.zip").exists()
+    checkpoint = PPOKFAC.load(tmp_path / "ckpt_256_steps.zip")
+    assert checkpoint.policy.optimizer.steps == 6  # saved at the 4th rollout's last step: 3 updates of 2 epochs
+    action, _ = checkpoint.predict(np.zeros(4, dtype=np.float32), deterministic=True)
+    assert action in (0, 1)
+    mean_reward, _ = evaluate_policy(model, model.get_env(), n_eval_episodes=2)
+    assert mean_reward > 0
