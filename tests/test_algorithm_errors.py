@@ -16,6 +16,7 @@ from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
         (dict(learning_rate=0.0), "learning_rate"),
         (dict(learning_rate=-0.1), "learning_rate"),
         (dict(learning_rate="fast"), "learning_rate"),
+        (dict(learning_rate=lambda progress: progress - 1.0), "learning_rate"),
         (dict(vf_fisher_coef=-1.0), "vf_fisher_coef"),
         (dict(max_grad_norm=0.0), "max_grad_norm"),
         (dict(adaptive_lr_kwargs=dict(delta=0.0)), "delta"),

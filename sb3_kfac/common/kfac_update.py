@@ -131,7 +131,10 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
         elif not callable(learning_rate):
             _check(algorithm, "learning_rate", learning_rate, False, "a float > 0 or a schedule")
-        elif adaptive_lr:
+        else:
+            initial = learning_rate(1.0)
+            _check(algorithm, "learning_rate", f"a schedule starting at {initial}", initial > 0, "a schedule starting > 0")
+        if callable(learning_rate) and adaptive_lr:
             warnings.warn(
                 f"{algorithm}: learning_rate is a schedule but adaptive_lr=True: only its initial value is used, as "
                 "the initial learning rate that KLAdaptiveLR adapts. Pass adaptive_lr=False to follow the schedule.",

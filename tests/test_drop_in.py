@@ -1,0 +1,45 @@
+"""The drop-in promise: every SB3 keyword is accepted, and PPOSGD is SB3's PPO with the report's settings."""
+
+import inspect
+
+import pytest
+import torch
+from stable_baselines3 import A2C, PPO
+from stable_baselines3.common.utils import LinearSchedule
+
+from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
+
+
+@pytest.mark.parametrize("sb3_algo, algo", [(PPO, PPOKFAC), (PPO, PPOSGD), (A2C, ACKTR)])
+def test_every_sb3_keyword_is_accepted(sb3_algo, algo):
+    for method in ("__init__", "learn"):
+        theirs = inspect.signature(getattr(sb3_algo, method)).parameters
+        ours = inspect.signature(getattr(algo, method)).parameters
+        missing = set(theirs) - set(ours)
+        assert not missing, f"{algo.__name__}.{method} lacks {sorted(missing)}"
+        ours_order = [name for name in ours if name in theirs]
+        assert ours_order == list(theirs), "positional order differs from SB3's"
+
+
+def test_pposgd_is_ppo_with_the_reports_settings():
+    pposgd = PPOSGD("MlpPolicy", "Pendulum-v1", seed=0)
+    initial = [p.detach().clone() for p in pposgd.policy.parameters()]
+    pposgd.learn(2 * 2048)  # updates at a learning rate of 1.5e-4 (half way), then 0
+    ppo = PPO(
+        "MlpPolicy",
+        "Pendulum-v1",
+        learning_rate=LinearSchedule(3e-4, 0.0, 1.0),
+        n_steps=2048,
+        batch_size=64,
+        n_epochs=10,
+        gamma=0.99,
+        gae_lambda=0.95,
+        clip_range=0.2,
+        seed=0,
+    )
+    ppo.learn(2 * 2048)
+    assert PPOSGD.train is PPO.train
+    assert not torch.equal(initial[0], next(pposgd.policy.parameters()))
+    for a, b in zip(pposgd.policy.parameters(), ppo.policy.parameters()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert pposgd.policy.optimizer.param_groups[0]["lr"] == ppo.policy.optimizer.param_groups[0]["lr"] == 0.0
