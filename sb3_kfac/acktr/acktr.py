@@ -104,9 +104,9 @@ class ACKTR(KFACAlgorithm, A2C):
                 "`kfac_kwargs` (and `learning_rate`).",
                 stacklevel=2,
             )
-        if max_grad_norm is not None and not max_grad_norm > 0:
-            raise ValueError(f"ACKTR: invalid max_grad_norm={max_grad_norm!r}; allowed: None or > 0")
-        self._init_kfac("ACKTR", learning_rate, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs)
+        self._init_kfac(
+            learning_rate, max_grad_norm, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs
+        )
         super().__init__(
             policy,
             env,

@@ -119,27 +119,29 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _init_kfac(
         self,
-        algorithm: str,
         learning_rate: Any,
+        max_grad_norm: float | None,
         vf_fisher_coef: float,
         adaptive_lr: bool,
         adaptive_lr_kwargs: dict[str, Any] | None,
         kfac_kwargs: dict[str, Any] | None,
         policy_kwargs: dict[str, Any] | None,
     ) -> None:
-        if isinstance(learning_rate, (int, float)):
-            _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
-        elif not callable(learning_rate):
+        algorithm = type(self).__name__
+        if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
             _check(algorithm, "learning_rate", learning_rate, False, "a float > 0 or a schedule")
-        else:
+        if callable(learning_rate):
             initial = learning_rate(1.0)
             _check(algorithm, "learning_rate", f"a schedule starting at {initial}", initial > 0, "a schedule starting > 0")
+        else:
+            _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
         if callable(learning_rate) and adaptive_lr:
             warnings.warn(
                 f"{algorithm}: learning_rate is a schedule but adaptive_lr=True: only its initial value is used, as "
                 "the initial learning rate that KLAdaptiveLR adapts. Pass adaptive_lr=False to follow the schedule.",
                 stacklevel=3,
             )
+        _check(algorithm, "max_grad_norm", max_grad_norm, max_grad_norm is None or max_grad_norm > 0, "None or > 0")
         _check(algorithm, "vf_fisher_coef", vf_fisher_coef, vf_fisher_coef >= 0, ">= 0")
         kfac_kwargs = dict(kfac_kwargs or {})
         unknown = set(kfac_kwargs) - set(KFAC_DEFAULTS)

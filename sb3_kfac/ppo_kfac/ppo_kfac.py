@@ -108,9 +108,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
             raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
         if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 2):
             raise ValueError(f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch) or an int >= 2")
-        if max_grad_norm is not None and not max_grad_norm > 0:
-            raise ValueError(f"PPOKFAC: invalid max_grad_norm={max_grad_norm!r}; allowed: None or > 0")
-        self._init_kfac("PPOKFAC", learning_rate, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs)
+        self._init_kfac(
+            learning_rate, max_grad_norm, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs
+        )
         super().__init__(
             policy,
             env,
