@@ -31,7 +31,7 @@ from stable_baselines3.common.distributions import Distribution, kl_divergence, 
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import MaybeCallback
-from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.utils import ConstantSchedule, explained_variance
 from torch import Tensor
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
@@ -135,7 +135,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             _check(algorithm, "learning_rate", f"a schedule starting at {initial}", initial > 0, "a schedule starting > 0")
         else:
             _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
-        if callable(learning_rate) and adaptive_lr:
+        # rl-zoo3 wraps a float learning rate in ConstantSchedule: that is not a schedule to warn about
+        if callable(learning_rate) and not isinstance(learning_rate, ConstantSchedule) and adaptive_lr:
             warnings.warn(
                 f"{algorithm}: learning_rate is a schedule but adaptive_lr=True: only its initial value is used, as "
                 "the initial learning rate that KLAdaptiveLR adapts. Pass adaptive_lr=False to follow the schedule.",

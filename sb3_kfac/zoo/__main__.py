@@ -1,0 +1,3 @@
+from sb3_kfac.zoo.cli import main
+
+main()

@@ -1,0 +1,107 @@
+"""rl-zoo3's ExperimentManager, told about our algorithms."""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+from collections.abc import Callable
+from typing import Any
+from unittest import mock
+
+from rl_zoo3 import hyperparams_opt
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_kfac.common.callbacks import KLAdaptiveLR
+from sb3_kfac.common.kfac_update import KFAC_DEFAULTS
+from sb3_kfac.zoo.registration import ALGORITHMS, hyperparams_path
+
+#: keys of a YAML entry that rl-zoo3 consumes itself instead of passing them to the algorithm
+ZOO_KEYS = frozenset(
+    {"n_timesteps", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper", "frame_stack", "callback", "monitor_kwargs"}
+    | {"env_kwargs"}
+)
+#: constructor arguments that rl-zoo3 sets from its command line (an entry setting them would clash)
+SET_BY_ZOO = frozenset({"self", "env", "seed", "verbose", "device", "tensorboard_log", "_init_setup_model"})
+#: nested keyword dicts of our algorithms, accepted as a YAML mapping or as a "dict(...)" string like policy_kwargs
+NESTED_KEYS: dict[str, frozenset[str]] = {
+    "kfac_kwargs": frozenset(KFAC_DEFAULTS),
+    "adaptive_lr_kwargs": frozenset(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self"},
+}
+
+
+class KFACExperimentManager(ExperimentManager):
+    """rl-zoo3's :class:`~rl_zoo3.exp_manager.ExperimentManager` with two additions for our algorithms.
+
+    - Without ``--conf-file``, the hyperparameters come from our packaged file (``sb3_kfac/zoo/hyperparams``)
+      instead of rl-zoo3's, which has no entries for them.
+    - The entry, with ``-params`` applied, is checked before any environment or model is built: a key the
+      algorithm does not accept is an error that names it, with the closest allowed key.
+
+    During ``-optimize`` the sampled ``kfac_kwargs`` and ``adaptive_lr_kwargs`` are merged into the entry's
+    instead of replacing them, so that a knob the sampler does not search keeps the entry's value.
+    """
+
+    def __init__(self, args: Any, algo: str, env_id: str, *positional: Any, config: str | None = None, **kwargs: Any) -> None:
+        if config is None and algo in ALGORITHMS:
+            config = str(hyperparams_path(algo))
+        super().__init__(args, algo, env_id, *positional, config=config, **kwargs)  # type: ignore[misc]
+
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        hyperparams, saved_hyperparams = super().read_hyperparameters()
+        if self.algo in ALGORITHMS:
+            for key in NESTED_KEYS:
+                if isinstance(hyperparams.get(key), str):
+                    # as rl-zoo3 does for policy_kwargs
+                    hyperparams[key] = eval(hyperparams[key])
+            check_hyperparams(ALGORITHMS[self.algo], hyperparams, f"{self.algo} {self.env_name.gym_id} ({self.config})")
+        return hyperparams, saved_hyperparams
+
+    def hyperparameters_optimization(self) -> None:
+        sample = hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo]
+        sample_merged: Callable[..., dict[str, Any]] = lambda *args: merge_nested(self._hyperparams, sample(*args))  # noqa: E731
+        # rl-zoo3 calls the sampler without the entry and applies its result with dict.update
+        with mock.patch.dict(hyperparams_opt.HYPERPARAMS_SAMPLER, {self.algo: sample_merged}):
+            super().hyperparameters_optimization()
+
+
+def merge_nested(base: dict[str, Any], sampled: dict[str, Any]) -> dict[str, Any]:
+    """``sampled``, with its nested keyword dicts completed from ``base``'s.
+
+    :param base: the YAML entry (preprocessed)
+    :param sampled: what a sampler returned
+    """
+    merged = dict(sampled)
+    for key in NESTED_KEYS:
+        if isinstance(base.get(key), dict) and isinstance(sampled.get(key), dict):
+            merged[key] = {**base[key], **sampled[key]}
+    return merged
+
+
+def check_hyperparams(algorithm_class: type[BaseAlgorithm], hyperparams: dict[str, Any], where: str) -> None:
+    """Raise a ``ValueError`` naming the first key of an rl-zoo3 entry that ``algorithm_class`` does not accept.
+
+    :param algorithm_class: the algorithm the entry configures
+    :param hyperparams: the entry, as rl-zoo3 read it (before its preprocessing)
+    :param where: the algorithm, env id and file, for the message
+    """
+    accepted = set(inspect.signature(algorithm_class.__init__).parameters) - SET_BY_ZOO
+    _check_keys(hyperparams, accepted | ZOO_KEYS, f"{where}: unknown hyperparameter", set(SET_BY_ZOO) - {"self"})
+    for key, allowed in NESTED_KEYS.items():
+        if key not in accepted or hyperparams.get(key) is None:
+            continue
+        value = hyperparams[key]
+        if not isinstance(value, dict):
+            raise ValueError(f"{where}: {key} must be a mapping or a 'dict(...)' string, got {value!r}")
+        _check_keys(value, set(allowed), f"{where}: unknown {key} key", set())
+
+
+def _check_keys(entry: dict[str, Any], allowed: set[str], prefix: str, from_command_line: set[str]) -> None:
+    for key in entry:
+        if key in allowed:
+            continue
+        if key in from_command_line:
+            raise ValueError(f"{prefix.rsplit(':', 1)[0]}: {key!r} is set by rl-zoo3's command line, not in the entry")
+        close = difflib.get_close_matches(key, allowed, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(f"{prefix} {key!r}{hint}; allowed: {sorted(allowed)}")

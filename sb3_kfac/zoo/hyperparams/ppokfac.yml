@@ -1,0 +1,97 @@
+# PPOKFAC: PPO's clipped objective optimized with K-FAC (sb3_kfac.PPOKFAC), in rl-zoo3's format.
+#
+# MuJoCo: the settings of Song & Wu's report (Experiments): (64, 64) tanh networks for actor and critic
+# ((256, 256) on Humanoid), batches of 2048 steps, 2 epochs, each K-FAC step on the whole batch, initial
+# learning rate 0.03 adapted by the KL rule with delta 0.002. K-FAC itself (kfac_kwargs) keeps PPOKFAC's
+# defaults, those of the report's code (momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2,
+# weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized (VecNormalize).
+# The -v4 and -v5 ids share one entry through YAML anchors.
+
+HalfCheetah-v5: &mujoco-defaults
+  normalize: true
+  n_envs: 1
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 1e6
+  n_steps: 2048
+  batch_size: null  # the whole batch per K-FAC step
+  n_epochs: 2
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  learning_rate: 0.03  # the initial value; adapted from the KL after each update
+  adaptive_lr_kwargs:
+    delta: 0.002
+HalfCheetah-v4: *mujoco-defaults
+Hopper-v5: *mujoco-defaults
+Hopper-v4: *mujoco-defaults
+Walker2d-v5: *mujoco-defaults
+Walker2d-v4: *mujoco-defaults
+Reacher-v5: *mujoco-defaults
+Reacher-v4: *mujoco-defaults
+Swimmer-v5: *mujoco-defaults
+Swimmer-v4: *mujoco-defaults
+InvertedPendulum-v5: *mujoco-defaults
+InvertedPendulum-v4: *mujoco-defaults
+InvertedDoublePendulum-v5: *mujoco-defaults
+InvertedDoublePendulum-v4: *mujoco-defaults
+Ant-v5: *mujoco-defaults
+Ant-v4: *mujoco-defaults
+
+# the report trains Humanoid for 10M steps with (256, 256) networks
+Humanoid-v5: &humanoid
+  <<: *mujoco-defaults
+  n_timesteps: !!float 1e7
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+Humanoid-v4: *humanoid
+
+# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's.
+CartPole-v1:
+  n_envs: 1
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 1e5
+  n_steps: 1024
+  batch_size: null
+  n_epochs: 2
+  learning_rate: 0.03
+  adaptive_lr_kwargs:
+    delta: 0.002
+
+Pendulum-v1:
+  normalize: true
+  n_envs: 4
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 2e5
+  n_steps: 512
+  batch_size: null
+  n_epochs: 2
+  gamma: 0.9
+  gae_lambda: 0.95
+  learning_rate: 0.03
+  adaptive_lr_kwargs:
+    delta: 0.002
+
+# Atari (any NoFrameskip-v4 or ALE/...-v5 id): a starting point taken from baselines' ACKTR Atari settings
+# (16 envs, K-FAC's KL clip 1e-3, eigenbases every step, learning rate 0.25 decayed linearly), with PPO's
+# 2 epochs and clip range 0.1 on batches of 16 x 32 steps. Not tuned or measured here: this machine has no
+# GPU and 10M Atari frames do not fit its budget.
+atari:
+  env_wrapper:
+    - stable_baselines3.common.atari_wrappers.AtariWrapper
+  frame_stack: 4
+  policy: 'CnnPolicy'
+  n_envs: 16
+  n_timesteps: !!float 1e7
+  n_steps: 32
+  batch_size: null
+  n_epochs: 2
+  clip_range: 0.1
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  learning_rate: lin_0.25
+  adaptive_lr: false
+  kfac_kwargs:
+    kl_clip: 0.001
+    inv_update_freq: 1
+    weight_decay: 0.0
