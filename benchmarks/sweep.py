@@ -1,0 +1,312 @@
+"""Run a sweep of training runs (algorithms x environments x variants x seeds), resumable, in parallel.
+
+Each run trains one of our algorithms with its packaged rl-zoo3 hyperparameters (``sb3_kfac/zoo/hyperparams``:
+the single source of the settings), changed only by the variant's overrides, through rl-zoo3's experiment
+manager: the same environment wrappers and normalization as ``sb3-kfac train``. A run lives in its own
+process with one torch thread; as many run at once as ``--jobs`` (default: the number of cores).
+
+Every run writes its learning curve as it goes, one row per iteration, to
+``benchmarks/results/runs/<algo>__<env>__<variant>__<steps>k__s<seed>.csv``:
+
+- ``timesteps``, ``iterations`` (policy updates: batches), ``gradient_steps`` (optimizer steps: SB3's n_updates);
+- ``mean_return``: mean return of the last 100 training episodes, the report's measure (raw rewards, from
+  the Monitor below VecNormalize), and ``episodes`` finished so far;
+- ``wall_time`` and ``train_time`` (seconds, cumulative; ``train_time`` is the time in ``train()``);
+- ``learning_rate`` (the adapted η of K-FAC runs) and ``kl`` (the KL of the last update).
+
+A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
+a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
+unfinished run starts over. A ``.lock`` file marks a run in progress, so that two sweeps can share the work.
+
+    python benchmarks/sweep.py benchmarks/sweeps/report.yml                 # every group
+    python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups epochs --jobs 1
+    python benchmarks/sweep.py benchmarks/sweeps/report.yml --list          # what is done, what is left
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+RESULTS = Path(__file__).resolve().parent / "results" / "runs"
+FIELDS = [
+    "timesteps",
+    "iterations",
+    "gradient_steps",
+    "episodes",
+    "mean_return",
+    "wall_time",
+    "train_time",
+    "learning_rate",
+    "kl",
+]
+
+
+@dataclass(frozen=True)
+class Run:
+    algo: str
+    env: str
+    seed: int
+    n_timesteps: int
+    variant: str = "default"
+    overrides: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}__{self.env}__{self.variant}__{self.n_timesteps // 1000}k__s{self.seed}"
+
+    def path(self, results: Path, suffix: str) -> Path:
+        return results / f"{self.name}{suffix}"
+
+
+def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
+    """The runs of a sweep file, in its order (groups, then seeds, envs, variants, algorithms), without repeats."""
+    spec = yaml.safe_load(path.read_text())["groups"]
+    unknown = set(groups or []) - set(spec)
+    if unknown:
+        raise SystemExit(f"unknown group(s) {sorted(unknown)}; allowed: {sorted(spec)}")
+    runs: dict[Run, None] = {}
+    for group_name, group in spec.items():
+        if groups and group_name not in groups:
+            continue
+        variants = group.get("variants") or {"default": {}}
+        for seed in group["seeds"]:
+            for env in group["envs"]:
+                for variant, overrides in variants.items():
+                    for algo in group["algos"]:
+                        runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, dict(overrides or {})))
+    return list(runs)
+
+
+# ---------------------------------------------------------------------------------------------- one run (child)
+
+
+def run_one(run: Run, results: Path) -> None:
+    import numpy as np
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import sb3_kfac
+    from sb3_kfac.zoo.exp_manager import KFACExperimentManager
+
+    torch.set_num_threads(1)
+    curve_path = run.path(results, ".csv")
+    start = time.perf_counter()
+    train_time = [0.0]
+
+    class CurveWriter(BaseCallback):
+        """One row per iteration, written when the iteration's train() is over (SB3 has no event after it)."""
+
+        def __init__(self, file: Any) -> None:
+            super().__init__()
+            self.writer = csv.DictWriter(file, FIELDS)
+            self.file = file
+            self.iterations = 0
+
+        def _write(self) -> None:
+            model = self.model
+            returns = [info["r"] for info in model.ep_info_buffer]
+            kl = getattr(model, "kl_after_update", None)
+            self.iterations += 1
+            self.writer.writerow(
+                {
+                    "timesteps": model.num_timesteps,
+                    "iterations": self.iterations,
+                    "gradient_steps": model._n_updates,
+                    "episodes": self.n_episodes,
+                    "mean_return": f"{np.mean(returns):.4f}" if returns else "",
+                    "wall_time": f"{time.perf_counter() - start:.3f}",
+                    "train_time": f"{train_time[0]:.4f}",
+                    "learning_rate": f"{model.policy.optimizer.param_groups[0]['lr']:.6g}",
+                    "kl": "" if kl is None else f"{kl:.6g}",
+                }
+            )
+            self.file.flush()
+
+        def _on_training_start(self) -> None:
+            self.n_episodes = 0
+
+        def _on_rollout_start(self) -> None:
+            if self.model.num_timesteps > 0:
+                self._write()
+
+        def _on_step(self) -> bool:
+            self.n_episodes += sum(1 for info in self.locals["infos"] if "episode" in info)
+            return True
+
+        def _on_training_end(self) -> None:
+            self._write()
+
+    with tempfile.TemporaryDirectory() as log_folder, open(curve_path, "w", newline="") as file:
+        manager = KFACExperimentManager(
+            argparse.Namespace(**asdict(run)),
+            run.algo,
+            run.env,
+            log_folder,
+            n_timesteps=run.n_timesteps,
+            eval_freq=-1,
+            hyperparams=dict(run.overrides),
+            seed=run.seed,
+            verbose=0,
+            log_interval=-1,
+        )
+        model, saved_hyperparams = manager.setup_experiment()
+        timed = model.train
+
+        def train() -> None:
+            began = time.perf_counter()
+            timed()
+            train_time[0] += time.perf_counter() - began
+
+        model.train = train  # type: ignore[method-assign]
+        writer = CurveWriter(file)
+        writer.writer.writeheader()
+        model.learn(run.n_timesteps, callback=writer)
+        model.env.close()
+        returns = [info["r"] for info in model.ep_info_buffer]
+
+    summary = {
+        **asdict(run),
+        "name": run.name,
+        "final_return": float(np.mean(returns)) if returns else None,
+        "timesteps": model.num_timesteps,
+        "iterations": writer.iterations,
+        "wall_time": time.perf_counter() - start,
+        "train_time": train_time[0],
+        "hyperparams": {key: str(value) for key, value in saved_hyperparams.items()},
+        "machine": f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "versions": {"sb3_kfac": sb3_kfac.__version__, "torch": torch.__version__, "python": platform.python_version()},
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    run.path(results, ".json").write_text(json.dumps(summary, indent=1) + "\n")
+
+
+# --------------------------------------------------------------------------------------------- the sweep (parent)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _take(run: Run, results: Path) -> bool:
+    """Lock a run for this sweep; False if another live sweep holds it."""
+    lock = run.path(results, ".lock")
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text() or 0)
+            except (OSError, ValueError):
+                pid = 0
+            if pid and _alive(pid):
+                return False
+            lock.unlink(missing_ok=True)  # left by a sweep that died
+            continue
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        return True
+    return False
+
+
+def _progress(run: Run, results: Path) -> int:
+    try:
+        with open(run.path(results, ".csv")) as file:
+            rows = file.read().strip().splitlines()
+        return int(rows[-1].split(",")[0]) if len(rows) > 1 else 0
+    except (OSError, ValueError):
+        return 0
+
+
+def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int:
+    results.mkdir(parents=True, exist_ok=True)
+    pending = [r for r in runs if not r.path(results, ".json").exists()]
+    print(f"{len(runs)} runs, {len(runs) - len(pending)} finished before, {len(pending)} to do, {jobs} at a time")
+    running: dict[Run, tuple[subprocess.Popen, float]] = {}
+    failures = 0
+    done = 0
+    last_status = 0.0
+    environment = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                run = pending.pop(0)
+                if run.path(results, ".json").exists() or not _take(run, results):
+                    continue
+                command = [sys.executable, __file__, "--run-one", json.dumps(asdict(run)), "--results", str(results)]
+                with open(run.path(results, ".log"), "w") as log:  # the child keeps its own descriptor
+                    process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=environment)
+                running[run] = (process, time.time())
+            time.sleep(1.0)
+            for run, (process, began) in list(running.items()):
+                if process.poll() is None:
+                    continue
+                del running[run]
+                run.path(results, ".lock").unlink(missing_ok=True)
+                minutes = (time.time() - began) / 60
+                if process.returncode == 0 and run.path(results, ".json").exists():
+                    done += 1
+                    final = json.loads(run.path(results, ".json").read_text())["final_return"]
+                    print(f"[{done}/{len(runs)}] finished {run.name} in {minutes:.1f} min: final return {final}", flush=True)
+                else:
+                    failures += 1
+                    print(f"FAILED {run.name} (exit {process.returncode}); see {run.path(results, '.log')}", flush=True)
+            if running and time.time() - last_status > status_every:
+                last_status = time.time()
+                states = [f"{r.name} {100 * _progress(r, results) / r.n_timesteps:.0f}%" for r in running]
+                print(f"  {len(pending)} waiting; running: " + ", ".join(states), flush=True)
+    except KeyboardInterrupt:
+        for run, (process, _) in running.items():
+            process.terminate()
+            process.wait()
+            run.path(results, ".lock").unlink(missing_ok=True)
+        raise
+    return failures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sweep_file", nargs="?", type=Path, help="a sweep YAML (benchmarks/sweeps/)")
+    parser.add_argument("--groups", nargs="+", help="run only these groups of the sweep file")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs at a time (default: the cores)")
+    parser.add_argument("--results", type=Path, default=RESULTS, help=f"where the runs go (default: {RESULTS})")
+    parser.add_argument("--status-every", type=float, default=60.0, help="seconds between progress lines")
+    parser.add_argument("--list", action="store_true", help="list the runs and whether they are done, then exit")
+    parser.add_argument("--run-one", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.run_one:
+        run_one(Run(**json.loads(args.run_one)), args.results)
+        return
+    if args.sweep_file is None:
+        parser.error("a sweep file is needed")
+    if args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
+    runs = load_sweep(args.sweep_file, args.groups)
+    if args.list:
+        for run in runs:
+            state = "done" if run.path(args.results, ".json").exists() else "todo"
+            print(f"{state}  {run.name}  {run.overrides or ''}")
+        return
+    raise SystemExit(1 if sweep(runs, args.results, args.jobs, args.status_every) else 0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+# The report's experiments (Song & Wu, Experiments) on gymnasium MuJoCo -v5, in the order they are run.
+# The settings are the packaged rl-zoo3 entries (sb3_kfac/zoo/hyperparams/<algo>.yml); a variant overrides
+# the keys it names, as `-params` would. A run shared by several groups (same algo, env, variant, seed and
+# length) is run once: the epochs and batch-size groups reuse the sample-complexity runs for ACKTR
+# (1 epoch) and for PPOKFAC's defaults (2 epochs, 2048 steps).
+groups:
+  # 1. sample complexity: PPOKFAC, PPOSGD and ACKTR, 3 seeds first
+  sample_complexity:
+    algos: [ppokfac, pposgd, acktr]
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+  # 3. epochs: 1 is ACKTR (above), 2 is PPOKFAC's default (above)
+  epochs:
+    algos: [ppokfac]
+    envs: [Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      n_epochs_4: {n_epochs: 4}
+      n_epochs_8: {n_epochs: 8}
+  # 2. batch size: samples per update; 2048 is PPOKFAC's default (above)
+  batch_size:
+    algos: [ppokfac]
+    envs: [Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      n_steps_1024: {n_steps: 1024}
+      n_steps_4096: {n_steps: 4096}
+  # 5. Swimmer with PPOKFAC's learning rate decayed linearly from 0.03 instead of adapted
+  swimmer_linear_lr:
+    algos: [ppokfac]
+    envs: [Swimmer-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      linear_lr: {adaptive_lr: false, learning_rate: lin_0.03}
+  # 1. the goal of five seeds
+  sample_complexity_seeds_3_4:
+    algos: [ppokfac, pposgd, acktr]
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
+    seeds: [3, 4]
+    n_timesteps: 1000000
+  # Humanoid, (256, 256): as long as the machine allows (the report: 10M steps)
+  humanoid:
+    algos: [ppokfac, pposgd]
+    envs: [Humanoid-v5]
+    seeds: [0]
+    n_timesteps: 2000000
