@@ -1,0 +1,503 @@
+"""Turn the sweep results (benchmarks/results/runs) into docs/results.md and its PNG plots.
+
+For each of the report's claims: the numbers (final returns: mean of the last 100 training episodes at the
+end of the run, over seeds), the plot (mean over seeds with a 95% bootstrap band), and a verdict computed by
+one rule, stated in the page: two settings differ when the 95% bootstrap confidence interval of the
+difference of their mean final returns excludes 0, and tie otherwise. A claim is marked reproduced or not
+reproduced only when every setting it involves has at least 3 finished seeds; otherwise it is "not measured
+yet", with what is there. With 5 seeds or more the tables add the IQM and its 95% CI (rliable).
+
+    python benchmarks/report.py            # reads benchmarks/results/runs, writes docs/results.md + docs/results/*.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results" / "runs"
+DOCS = ROOT / "docs"
+MIN_SEEDS = 3
+BOOTSTRAP = 10_000
+RNG_SEED = 0
+LABELS = {
+    ("ppokfac", "default"): "PPOKFAC",
+    ("pposgd", "default"): "PPOSGD",
+    ("acktr", "default"): "ACKTR (PPOKFAC, 1 epoch)",
+    ("ppokfac", "n_epochs_4"): "PPOKFAC, 4 epochs",
+    ("ppokfac", "n_epochs_8"): "PPOKFAC, 8 epochs",
+    ("ppokfac", "n_steps_1024"): "PPOKFAC, batch 1024",
+    ("ppokfac", "n_steps_4096"): "PPOKFAC, batch 4096",
+    ("ppokfac", "linear_lr"): "PPOKFAC, η decayed linearly",
+}
+# published mean returns at about 1M steps (shared/reference/kfac-facts.md), older env versions
+PUBLISHED = {
+    "openai/baselines ppo2 (v1, 6 seeds)": {
+        "HalfCheetah": 1669,
+        "Hopper": 2316,
+        "Reacher": -6.71,
+        "Swimmer": 111,
+        "InvertedDoublePendulum": 7103,
+    },
+    "TD3 paper, ACKTR (max avg, v1)": {"HalfCheetah": 1450, "Hopper": 2428, "Reacher": -4.26, "InvertedDoublePendulum": 9082},
+    "TD3 paper, PPO (max avg, v1)": {"HalfCheetah": 1795, "Hopper": 2165, "Reacher": -6.18, "InvertedDoublePendulum": 8978},
+    "rl-zoo3 PPO, tuned (v3, 1 agent)": {"HalfCheetah": 5819, "Hopper": 2410, "Swimmer": 282},
+    "rl-zoo3 A2C (v3, 1 agent)": {"HalfCheetah": 3041, "Hopper": 733, "Swimmer": 201},
+}
+
+
+@dataclass
+class Curve:
+    timesteps: np.ndarray
+    iterations: np.ndarray
+    mean_return: np.ndarray
+    train_time: np.ndarray
+    wall_time: np.ndarray
+
+
+@dataclass
+class Setting:
+    """All finished seeds of one algorithm, variant, env and length."""
+
+    algo: str
+    variant: str
+    env: str
+    n_timesteps: int
+    finals: list[float]
+    curves: list[Curve]
+    summaries: list[dict]
+
+    @property
+    def label(self) -> str:
+        return LABELS.get((self.algo, self.variant), f"{self.algo} {self.variant}")
+
+    @property
+    def n(self) -> int:
+        return len(self.finals)
+
+
+def load(results: Path) -> dict[tuple[str, str, str], Setting]:
+    settings: dict[tuple[str, str, str], Setting] = {}
+    for summary_path in sorted(results.glob("*.json")):
+        summary = json.loads(summary_path.read_text())
+        with open(summary_path.with_suffix(".csv")) as file:
+            rows = [r for r in csv.DictReader(file) if r["mean_return"]]
+        curve = Curve(*(np.array([float(r[k]) for r in rows]) for k in Curve.__dataclass_fields__))
+        key = (summary["algo"], summary["variant"], summary["env"])
+        setting = settings.setdefault(key, Setting(*key, summary["n_timesteps"], [], [], []))
+        setting.finals.append(summary["final_return"])
+        setting.curves.append(curve)
+        setting.summaries.append(summary)
+    return settings
+
+
+# ------------------------------------------------------------------------------------------------------ statistics
+
+
+def bootstrap_mean_ci(values: list[float] | np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    values = np.asarray(values, dtype=float)
+    means = rng.choice(values, size=(BOOTSTRAP, len(values)), replace=True).mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def difference_ci(a: list[float], b: list[float], rng: np.random.Generator) -> tuple[float, float, float]:
+    """Mean of a − mean of b, and the 95% bootstrap CI of that difference (seeds resampled within each)."""
+    a_, b_ = np.asarray(a), np.asarray(b)
+    diffs = rng.choice(a_, (BOOTSTRAP, len(a_))).mean(1) - rng.choice(b_, (BOOTSTRAP, len(b_))).mean(1)
+    return float(a_.mean() - b_.mean()), float(np.percentile(diffs, 2.5)), float(np.percentile(diffs, 97.5))
+
+
+def compare(a: Setting | None, b: Setting | None, rng: np.random.Generator) -> str:
+    """'better', 'worse', 'tie' (a against b), or 'unmeasured' below MIN_SEEDS."""
+    if a is None or b is None or a.n < MIN_SEEDS or b.n < MIN_SEEDS:
+        return "unmeasured"
+    _, low, high = difference_ci(a.finals, b.finals, rng)
+    return "better" if low > 0 else "worse" if high < 0 else "tie"
+
+
+def iqm_ci(values: list[float]) -> str:
+    if len(values) < 5:
+        return ""
+    from rliable import library, metrics
+
+    score, ci = library.get_interval_estimates(
+        {"x": np.asarray(values, dtype=float)[:, None]},
+        lambda x: np.array([metrics.aggregate_iqm(x)]),
+        reps=BOOTSTRAP,
+        random_state=np.random.RandomState(RNG_SEED),
+    )
+    return f"{score['x'][0]:.1f} [{ci['x'][0][0]:.1f}, {ci['x'][1][0]:.1f}]"
+
+
+# ----------------------------------------------------------------------------------------------------------- plots
+
+
+def band(setting: Setting, x_of: str, grid: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Mean over seeds on the grid and its 95% bootstrap band (the grid is cut to where every seed has data)."""
+    ys = []
+    end = min(getattr(c, x_of)[-1] for c in setting.curves)
+    grid = grid[grid <= end]
+    for c in setting.curves:
+        ys.append(np.interp(grid, getattr(c, x_of), c.mean_return))
+    ys_ = np.array(ys)
+    boots = ys_[rng.integers(0, len(ys_), (2000, len(ys_)))].mean(axis=1)
+    return grid, ys_.mean(0), np.percentile(boots, 2.5, axis=0), np.percentile(boots, 97.5, axis=0)
+
+
+def plot(panels: list[tuple[str, list[Setting]]], x_of: str, path: Path, rng: np.random.Generator) -> None:
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for ax, (title, settings) in zip(axes[0], panels):
+        for setting in settings:
+            last = max(getattr(c, x_of)[-1] for c in setting.curves)
+            grid = np.linspace(0, last, 200)
+            x, mean, low, high = band(setting, x_of, grid, rng)
+            (line,) = ax.plot(x, mean, label=f"{setting.label} ({setting.n} seeds)")
+            ax.fill_between(x, low, high, alpha=0.2, color=line.get_color())
+        ax.set_title(title)
+        ax.set_xlabel({"timesteps": "timesteps", "iterations": "updates (batches)"}[x_of])
+        ax.set_ylabel("mean return, last 100 episodes")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------------------------- report
+
+
+class Report:
+    def __init__(self, settings: dict[tuple[str, str, str], Setting], figures: Path) -> None:
+        self.settings = settings
+        self.figures = figures
+        self.rng = np.random.default_rng(RNG_SEED)
+        self.lines: list[str] = []
+
+    def get(self, algo: str, env: str, variant: str = "default") -> Setting | None:
+        return self.settings.get((algo, variant, env))
+
+    def out(self, *lines: str) -> None:
+        self.lines.extend(lines)
+
+    def figure(self, name: str, panels: list[tuple[str, list[Setting]]], x_of: str = "timesteps") -> None:
+        panels = [(t, [s for s in ss if s is not None]) for t, ss in panels]
+        panels = [(t, ss) for t, ss in panels if ss]
+        if not panels:
+            self.out("*(no finished runs yet)*", "")
+            return
+        plot(panels, x_of, self.figures / f"{name}.png", self.rng)
+        self.out(f"![{name}](results/{name}.png)", "")
+
+    def table(self, rows: list[Setting | None]) -> None:
+        present = [s for s in rows if s is not None]
+        if not present:
+            return
+        with_iqm = any(s.n >= 5 for s in present)
+        self.out(
+            "| env | setting | seeds | final return: mean [95% CI] | per seed |" + (" IQM [95% CI] |" if with_iqm else ""),
+            "|---|---|---|---|---|" + ("---|" if with_iqm else ""),
+        )
+        for s in present:
+            low, high = bootstrap_mean_ci(s.finals, self.rng) if s.n > 1 else (float("nan"),) * 2
+            seeds = " / ".join(f"{v:.0f}" if abs(v) >= 100 else f"{v:.2f}" for v in s.finals)
+            row = f"| {s.env} | {s.label} | {s.n} | {np.mean(s.finals):.1f} [{low:.1f}, {high:.1f}] | {seeds} |"
+            self.out(row + (f" {iqm_ci(s.finals)} |" if with_iqm else ""))
+        self.out("")
+
+    def verdict(self, outcome: str, evidence: str) -> None:
+        self.out(f"**Verdict: {outcome}.** {evidence}", "")
+
+
+def comparison_words(result: str, a: str, b: str) -> str:
+    return {"better": f"{a} > {b}", "worse": f"{a} < {b}", "tie": f"{a} ≈ {b} (tie)", "unmeasured": "not measured"}[result]
+
+
+def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> None:
+    r = Report(settings, out.parent / "results")
+    envs = ["HalfCheetah-v5", "Hopper-v5", "Reacher-v5", "InvertedDoublePendulum-v5", "Swimmer-v5"]
+    machines = sorted({s["machine"].split(" ", 1)[1] for st in settings.values() for s in st.summaries})
+    versions = sorted({json.dumps(s["versions"], sort_keys=True) for st in settings.values() for s in st.summaries})
+    n_runs = sum(st.n for st in settings.values())
+    r.out(
+        "# Results: the report's questions, measured here",
+        "",
+        "<!-- generated by `python benchmarks/report.py` from benchmarks/results/runs; do not edit by hand -->",
+        "",
+        "Song & Wu's report asks four questions of PPOKFAC (its Experiments section). Here each is answered on",
+        "gymnasium MuJoCo `-v5` with this repository's code, from the runs in `benchmarks/results/runs` "
+        f"({n_runs} finished runs so far).",
+        "",
+        "- **The runs.** `python benchmarks/sweep.py benchmarks/sweeps/report.yml` (resumable; see",
+        "  `benchmarks/README.md`). Every run uses the packaged rl-zoo3 hyperparameters (`sb3_kfac/zoo/hyperparams`,",
+        "  the report's settings; {doc}`zoo`) through rl-zoo3's experiment manager, one torch thread per run, 2 runs",
+        "  at a time.",
+        f"- **Machine:** {', '.join(machines) or 'n/a'}; versions {', '.join(versions) or 'n/a'}.",
+        "- **Return** is the report's measure: the mean return of the last 100 training episodes (raw rewards, from",
+        "  the Monitor under VecNormalize). The final return is that at the end of the run (1M steps).",
+        "- **Curves:** the mean over seeds, with a 95% bootstrap band over seeds (each seed's curve interpolated on",
+        "  a common grid).",
+        f"- **Verdict rule:** two settings differ when the 95% bootstrap CI ({BOOTSTRAP} resamples of the seeds)",
+        "  of the difference of their mean final returns excludes 0; otherwise they tie. With 3 seeds this only",
+        "  separates large differences. A claim is marked reproduced or not only when every setting in it has",
+        f"  at least {MIN_SEEDS} finished seeds; with 5 or more, the tables add the IQM and its 95% CI (rliable).",
+        "- **Regenerate this page:** `python benchmarks/report.py`.",
+        "",
+    )
+
+    # 1. sample complexity
+    r.out("## 1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)", "")
+    r.out(
+        "The report: PPOKFAC beats PPOSGD on HalfCheetah, Reacher and Hopper, ties on InvertedDoublePendulum;",
+        "PPOSGD beats PPOKFAC on Swimmer.",
+        "",
+    )
+    r.figure("sample_complexity", [(e, [r.get(a, e) for a in ("ppokfac", "pposgd", "acktr")]) for e in envs])
+    r.table([r.get(a, e) for e in envs for a in ("ppokfac", "pposgd", "acktr")])
+    expected = {
+        "HalfCheetah-v5": "better",
+        "Hopper-v5": "better",
+        "Reacher-v5": "better",
+        "InvertedDoublePendulum-v5": "tie",
+        "Swimmer-v5": "worse",
+    }
+    outcomes = {e: compare(r.get("ppokfac", e), r.get("pposgd", e), r.rng) for e in envs}
+    r.out("| env | the report | measured here (final return) | agrees |", "|---|---|---|---|")
+    for e in envs:
+        agrees = "—" if outcomes[e] == "unmeasured" else "yes" if outcomes[e] == expected[e] else "no"
+        r.out(
+            f"| {e} | {comparison_words(expected[e], 'PPOKFAC', 'PPOSGD')} | "
+            f"{comparison_words(outcomes[e], 'PPOKFAC', 'PPOSGD')} | {agrees} |"
+        )
+    r.out("")
+    measured = [e for e in envs if outcomes[e] != "unmeasured"]
+    if len(measured) < len(envs):
+        r.verdict(
+            "not measured yet" if not measured else "partly measured",
+            f"{len(measured)} of {len(envs)} environments have {MIN_SEEDS} seeds of both algorithms.",
+        )
+    else:
+        agree = [e for e in envs if outcomes[e] == expected[e]]
+        outcome = "reproduced" if len(agree) == len(envs) else "not reproduced" if not agree else "partly reproduced"
+        r.verdict(outcome, f"The comparison agrees with the report on {len(agree)} of {len(envs)} environments.")
+
+    r.out("### Beside the published numbers", "")
+    r.out(
+        "Mean returns at about 1M steps from other codes (`shared/reference/kfac-facts.md`). They used older env",
+        "versions (v1/v3; v5 differs in its models and reward details), other seeds and other measures (some report",
+        "the maximum average return): a rough scale, not a test.",
+        "",
+    )
+    header = ["HalfCheetah", "Hopper", "Reacher", "Swimmer", "InvertedDoublePendulum"]
+    r.out("| source | " + " | ".join(header) + " |", "|---|" + "---|" * len(header))
+    for algo in ("ppokfac", "pposgd", "acktr"):
+        cells = []
+        for env in header:
+            s = r.get(algo, f"{env}-v5")
+            cells.append(f"{np.mean(s.finals):.1f} ({s.n})" if s else "—")
+        r.out(f"| **ours: {LABELS[(algo, 'default')]}** (v5, seeds) | " + " | ".join(cells) + " |")
+    for source, numbers in PUBLISHED.items():
+        r.out(f"| {source} | " + " | ".join(str(numbers.get(e, "—")) for e in header) + " |")
+    r.out("")
+
+    # 2. batch size
+    r.out("## 2. Batch size", "")
+    r.out(
+        "The report: larger batches are more efficient per update, smaller ones per timestep. PPOKFAC with 1024, 2048",
+        "and 4096 samples per update on Hopper and HalfCheetah, against timesteps and against updates.",
+        "",
+    )
+    batch_envs = ["Hopper-v5", "HalfCheetah-v5"]
+    variants = ["n_steps_1024", "default", "n_steps_4096"]
+    r.figure("batch_size_timesteps", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs])
+    r.figure("batch_size_updates", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs], "iterations")
+    r.table([r.get("ppokfac", e, v) for e in batch_envs for v in variants])
+    per_update = []
+    for e in batch_envs:
+        small, large = r.get("ppokfac", e, "n_steps_1024"), r.get("ppokfac", e, "n_steps_4096")
+        if small is None or large is None or min(small.n, large.n) < MIN_SEEDS:
+            per_update.append((e, "unmeasured", ""))
+            continue
+        # at the number of updates the 4096 runs end with (1M / 4096), the 1024 runs' return
+        k = min(c.iterations[-1] for c in large.curves)
+        at_k = [float(np.interp(k, c.iterations, c.mean_return)) for c in small.curves]
+        result = compare(large, _at(small, at_k), r.rng)
+        per_update.append(
+            (e, result, f"after {k:.0f} updates: batch 4096 {np.mean(large.finals):.1f}, batch 1024 {np.mean(at_k):.1f}")
+        )
+    r.out("| env | batch 4096 against 1024, at the same number of updates | numbers |", "|---|---|---|")
+    for e, result, text in per_update:
+        r.out(f"| {e} | {comparison_words(result, '4096', '1024')} | {text} |")
+    r.out("")
+    _claim_verdict(r, [res for _, res, _ in per_update], "better", "per update, the larger batch is ahead")
+
+    # 3. epochs
+    r.out("## 3. Epochs", "")
+    r.out(
+        "The report: more epochs do not help, and one epoch (ACKTR) is usually best. PPOKFAC with 1 (ACKTR), 2, 4 and",
+        "8 epochs on Hopper and HalfCheetah.",
+        "",
+    )
+
+    def epoch_settings(e: str) -> list[Setting | None]:
+        return [r.get("acktr", e), r.get("ppokfac", e), r.get("ppokfac", e, "n_epochs_4"), r.get("ppokfac", e, "n_epochs_8")]
+
+    r.figure("epochs", [(e, epoch_settings(e)) for e in batch_envs])
+    r.table([s for e in batch_envs for s in epoch_settings(e)])
+    rows = []
+    for e in batch_envs:
+        one, two, four, eight = epoch_settings(e)
+        rows.append((e, compare(one, two, r.rng), compare(four, two, r.rng), compare(eight, two, r.rng)))
+    r.out("| env | 1 epoch (ACKTR) vs 2 | 4 vs 2 | 8 vs 2 |", "|---|---|---|---|")
+    for e, a, b, c in rows:
+        r.out(f"| {e} | {comparison_words(a, '1', '2')} | {comparison_words(b, '4', '2')} | {comparison_words(c, '8', '2')} |")
+    r.out("")
+    more_help = [x for _, _, b, c in rows for x in (b, c)]
+    acktr_best = [a for _, a, _, _ in rows]
+    if "unmeasured" in more_help + acktr_best:
+        r.verdict("not measured yet", "Some epoch settings have fewer than 3 finished seeds.")
+    else:
+        no_help = all(x != "better" for x in more_help)
+        acktr = sum(a in ("better", "tie") for a in acktr_best)
+        if no_help and acktr == len(rows):
+            outcome = "reproduced"
+        else:
+            outcome = "partly reproduced" if no_help or acktr else "not reproduced"
+        r.verdict(
+            outcome,
+            f"More epochs {'never beat' if no_help else 'beat'} 2 epochs; one epoch is best or tied "
+            f"on {acktr} of {len(rows)} environments.",
+        )
+
+    # 4. optimization time
+    r.out("## 4. Optimization time", "")
+    r.out(
+        "The report: K-FAC spends less time optimizing (2 K-FAC steps against 320 Adam steps per batch of 2048). Time",
+        "in `train()` per iteration and in total, PPOKFAC against PPOSGD, one torch thread, from the same runs as",
+        "question 1 (two runs shared the machine's two cores). `benchmarks/bench_train_time.py` measures the same",
+        "side by side in one process ({doc}`benchmarks`).",
+        "",
+    )
+    r.out(
+        "| env | PPOKFAC ms / iteration | PPOSGD ms / iteration | ratio | PPOKFAC total train() s | PPOSGD total s | "
+        "PPOKFAC total wall s | PPOSGD total wall s |",
+        "|---|---|---|---|---|---|---|---|",
+    )
+    ratios = []
+    for e in envs:
+        k, s = r.get("ppokfac", e), r.get("pposgd", e)
+        if k is None or s is None:
+            continue
+        per_k = np.mean([x["train_time"] / x["iterations"] for x in k.summaries]) * 1000
+        per_s = np.mean([x["train_time"] / x["iterations"] for x in s.summaries]) * 1000
+        ratios.append((per_k / per_s, min(k.n, s.n)))
+        r.out(
+            f"| {e} | {per_k:.1f} | {per_s:.1f} | {per_k / per_s:.3f} | "
+            f"{np.mean([x['train_time'] for x in k.summaries]):.0f} | {np.mean([x['train_time'] for x in s.summaries]):.0f} | "
+            f"{np.mean([x['wall_time'] for x in k.summaries]):.0f} | {np.mean([x['wall_time'] for x in s.summaries]):.0f} |"
+        )
+    r.out("")
+    cheetah = [r.get("ppokfac", "HalfCheetah-v5"), r.get("pposgd", "HalfCheetah-v5")]
+    if all(cheetah):
+        _time_figure(r, cheetah)
+    if not ratios or min(n for _, n in ratios) < MIN_SEEDS:
+        r.verdict("not measured yet", "Fewer than 3 seeds of both algorithms on some environment.")
+    else:
+        outcome = "reproduced" if all(x < 1 for x, _ in ratios) else "not reproduced"
+        r.verdict(
+            outcome,
+            f"PPOKFAC's time in train() is {min(x for x, _ in ratios):.3f}–{max(x for x, _ in ratios):.3f} of PPOSGD's.",
+        )
+
+    # 5. Swimmer
+    r.out("## 5. Swimmer with a linearly decayed learning rate", "")
+    r.out(
+        "The report: PPOSGD beats PPOKFAC on Swimmer with either learning-rate rule (KL-adapted, or decayed linearly",
+        "from 0.03 to 0).",
+        "",
+    )
+    swimmer = [r.get("ppokfac", "Swimmer-v5"), r.get("ppokfac", "Swimmer-v5", "linear_lr"), r.get("pposgd", "Swimmer-v5")]
+    r.figure("swimmer", [("Swimmer-v5", swimmer)])
+    r.table(swimmer)
+    results = [compare(swimmer[2], swimmer[0], r.rng), compare(swimmer[2], swimmer[1], r.rng)]
+    r.out(
+        f"PPOSGD against PPOKFAC (adapted): {comparison_words(results[0], 'PPOSGD', 'PPOKFAC')}; against PPOKFAC "
+        f"(linear): {comparison_words(results[1], 'PPOSGD', 'PPOKFAC')}.",
+        "",
+    )
+    _claim_verdict(r, results, "better", "PPOSGD is ahead")
+
+    # Humanoid
+    r.out("## Humanoid", "")
+    humanoid = [r.get("ppokfac", "Humanoid-v5"), r.get("pposgd", "Humanoid-v5")]
+    r.out(
+        "The report trains Humanoid (256, 256) for 10M steps and finds PPOKFAC ahead only after about 4M. What was",
+        "run here is in the table (the sweep's `humanoid` group: 2M steps, one seed each; 10M steps do not fit this",
+        "machine's budget).",
+        "",
+    )
+    r.figure("humanoid", [("Humanoid-v5", humanoid)])
+    r.table(humanoid)
+    r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")
+    out.write_text("\n".join(r.lines).rstrip() + "\n")
+
+
+def _at(setting: Setting, finals: list[float]) -> Setting:
+    return Setting(setting.algo, setting.variant, setting.env, setting.n_timesteps, finals, setting.curves, setting.summaries)
+
+
+def _claim_verdict(r: Report, results: list[str], expected: str, what: str) -> None:
+    if "unmeasured" in results:
+        r.verdict("not measured yet", f"Fewer than {MIN_SEEDS} finished seeds for some setting.")
+        return
+    agree = sum(x == expected for x in results)
+    outcome = "reproduced" if agree == len(results) else "not reproduced" if agree == 0 else "partly reproduced"
+    r.verdict(outcome, f"{what} in {agree} of {len(results)} comparisons.")
+
+
+def _time_figure(r: Report, settings: list[Setting]) -> None:
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for s in settings:
+        for i, c in enumerate(s.curves):
+            ax.plot(
+                c.timesteps,
+                c.train_time,
+                color="C0" if s.algo == "ppokfac" else "C1",
+                alpha=0.7,
+                label=s.label if i == 0 else None,
+            )
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("cumulative time in train() (s)")
+    ax.set_title(f"HalfCheetah-v5, one thread ({platform.machine()})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    r.figures.mkdir(parents=True, exist_ok=True)
+    fig.savefig(r.figures / "optimization_time.png", dpi=110)
+    plt.close(fig)
+    r.out("![optimization_time](results/optimization_time.png)", "")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    parser.add_argument("--out", type=Path, default=DOCS / "results.md")
+    args = parser.parse_args()
+    settings = load(args.results)
+    write_report(settings, args.out)
+    print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+"""The sweep harness (benchmarks/sweep.py) and the report (benchmarks/report.py) that turn runs into docs/results.md."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def _module(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+sweep = _module("sweep")
+report = _module("report")
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path) as file:
+        return list(csv.DictReader(file))
+
+
+def test_a_sweep_writes_curves_and_resumes(tmp_path):
+    spec = tmp_path / "tiny.yml"
+    spec.write_text(
+        "groups:\n"
+        "  g:\n"
+        "    algos: [ppokfac, pposgd]\n"
+        "    envs: [Pendulum-v1]\n"
+        "    seeds: [0]\n"
+        "    n_timesteps: 4096\n"
+        "    variants:\n"
+        "      default: {}\n"
+        "      small: {n_steps: 256}\n"
+    )
+    results = tmp_path / "runs"
+    command = [sys.executable, str(BENCHMARKS / "sweep.py"), str(spec), "--results", str(results), "--jobs", "2"]
+    first = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+    assert "4 runs, 0 finished before, 4 to do, 2 at a time" in first
+    names = sorted(p.stem for p in results.glob("*.json"))
+    assert names == [f"{a}__Pendulum-v1__{v}__4k__s0" for a in ("ppokfac", "pposgd") for v in ("default", "small")]
+
+    # the entry's 4 environments x 512 steps per iteration; the variant's 4 x 256
+    for algo in ("ppokfac", "pposgd"):
+        default = _rows(results / f"{algo}__Pendulum-v1__default__4k__s0.csv")
+        assert [int(r["timesteps"]) for r in default] == [2048, 4096]
+        assert [int(r["iterations"]) for r in default] == [1, 2]
+        small = _rows(results / f"{algo}__Pendulum-v1__small__4k__s0.csv")
+        assert [int(r["timesteps"]) for r in small] == [1024, 2048, 3072, 4096]
+        for rows in (default, small):
+            train, wall = [float(r["train_time"]) for r in rows], [float(r["wall_time"]) for r in rows]
+            assert all(np.isfinite(float(r["mean_return"])) for r in rows)
+            assert 0 < train[0] < train[-1] < wall[-1]  # cumulative, train() a part of the whole
+            assert int(rows[-1]["episodes"]) == 4096 // 200  # Pendulum's episodes last 200 steps
+        summary = json.loads((results / f"{algo}__Pendulum-v1__small__4k__s0.json").read_text())
+        assert summary["hyperparams"]["n_steps"] == "256" and summary["overrides"] == {"n_steps": 256}
+        assert summary["final_return"] == pytest.approx(float(small[-1]["mean_return"]), abs=1e-3)
+    gradient_steps = [int(r["gradient_steps"]) for r in _rows(results / "pposgd__Pendulum-v1__default__4k__s0.csv")]
+    assert gradient_steps == [10, 20]  # 10 epochs per iteration (SB3's n_updates)
+
+    before = {p: p.stat().st_mtime_ns for p in results.iterdir()}
+    again = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+    assert "4 runs, 4 finished before, 0 to do" in again
+    assert {p: p.stat().st_mtime_ns for p in results.iterdir()} == before
+    assert not list(results.glob("*.lock"))
+
+
+def test_a_run_held_by_a_live_sweep_is_left_to_it(tmp_path):
+    run = sweep.Run("ppokfac", "Pendulum-v1", 0, 4096)
+    tmp_path.joinpath(f"{run.name}.lock").write_text(str(subprocess.os.getpid()))  # this process: alive
+    assert not sweep._take(run, tmp_path)
+    tmp_path.joinpath(f"{run.name}.lock").write_text("999999999")  # no such process: a dead sweep's lock
+    assert sweep._take(run, tmp_path)
+
+
+def _setting(finals, algo="ppokfac", variant="default", env="Hopper-v5"):
+    curves = []
+    for final in finals:
+        t = np.arange(2048, 1_000_001, 2048.0)
+        curves.append(report.Curve(t, np.arange(1, len(t) + 1.0), final * t / t[-1], 0.01 * t, 0.1 * t))
+    return report.Setting(algo, variant, env, 1_000_000, list(finals), curves, [])
+
+
+def test_the_verdict_rule():
+    rng = np.random.default_rng(0)
+    assert report.compare(_setting([1000, 1010, 990]), _setting([500, 510, 490]), rng) == "better"
+    assert report.compare(_setting([500, 510, 490]), _setting([1000, 1010, 990]), rng) == "worse"
+    assert report.compare(_setting([500, 1500, 1000]), _setting([900, 1100, 1000]), rng) == "tie"
+    # fewer than 3 seeds: no verdict either way
+    assert report.compare(_setting([1000, 1010]), _setting([500, 510, 490]), rng) == "unmeasured"
+    assert report.compare(None, _setting([500, 510, 490]), rng) == "unmeasured"
+    difference, low, high = report.difference_ci([3.0, 3.0, 3.0], [1.0, 1.0, 1.0], rng)
+    assert (difference, low, high) == (2.0, 2.0, 2.0)
+
+
+def test_the_band_is_the_mean_over_seeds_and_lies_within_the_seeds():
+    setting = _setting([100.0, 200.0, 600.0])
+    end = setting.curves[0].timesteps[-1]
+    grid, mean, low, high = report.band(setting, "timesteps", np.linspace(0, end + 5000, 11), np.random.default_rng(0))
+    assert grid[-1] <= end  # cut to where every seed has data
+    _, mean, low, high = report.band(setting, "timesteps", np.linspace(0, end, 11), np.random.default_rng(0))
+    assert mean[-1] == pytest.approx(300.0)
+    assert 100.0 <= low[-1] <= mean[-1] <= high[-1] <= 600.0
+
+
+def test_the_page_states_each_verdict(tmp_path):
+    """Runs built so that PPOKFAC beats PPOSGD everywhere: the page must say which of the report's claims agree."""
+    settings = {}
+    for env in ("HalfCheetah-v5", "Hopper-v5", "Reacher-v5", "InvertedDoublePendulum-v5", "Swimmer-v5"):
+        for algo, level in (("ppokfac", 1000), ("pposgd", 500)):
+            s = _setting([level - 10, level, level + 10], algo=algo, env=env)
+            s.summaries = [
+                {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0 if algo == "ppokfac" else 20.0}
+                | {"iterations": 488, "wall_time": 600.0}
+                for _ in range(3)
+            ]
+            settings[algo, "default", env] = s
+    out = tmp_path / "results.md"
+    report.write_report(settings, out)
+    page = out.read_text()
+    assert "| Hopper-v5 | PPOKFAC > PPOSGD | PPOKFAC > PPOSGD | yes |" in page
+    assert "| InvertedDoublePendulum-v5 | PPOKFAC ≈ PPOSGD (tie) | PPOKFAC > PPOSGD | no |" in page
+    assert "| Swimmer-v5 | PPOKFAC < PPOSGD | PPOKFAC > PPOSGD | no |" in page
+    assert "**Verdict: partly reproduced.** The comparison agrees with the report on 3 of 5 environments." in page
+    assert "**Verdict: reproduced.** PPOKFAC's time in train() is 0.050–0.050 of PPOSGD's." in page
+    # no epochs or batch-size runs: never a verdict on them
+    assert page.count("**Verdict: not measured yet.**") == 3
+    assert (tmp_path / "results" / "sample_complexity.png").is_file()
