@@ -29,9 +29,10 @@ def run_summary(run: Path) -> dict | None:
     if not episodes:
         return None
     episodes.sort()
-    env_id = run.name.rsplit("_", 1)[0]
-    with open(run / env_id / "args.yml") as file:
+    (args_path,) = run.glob("*/args.yml")  # rl-zoo3 keeps a run's settings in <run>/<env id>/
+    with open(args_path) as file:
         args = yaml.load(file, Loader=yaml.UnsafeLoader)
+    env_id = args["env"]
     return {
         "algo": run.parent.name,
         "env": env_id,

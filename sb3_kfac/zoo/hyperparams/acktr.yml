@@ -50,12 +50,13 @@ CartPole-v1:
   adaptive_lr_kwargs:
     delta: 0.002
 
+# Pendulum: one step per batch needs many small batches (4 x 512 steps: -1296 over 3 seeds after 2e5 steps)
 Pendulum-v1:
   normalize: true
   n_envs: 4
   policy: 'MlpPolicy'
-  n_timesteps: !!float 2e5
-  n_steps: 512
+  n_timesteps: !!float 4e5
+  n_steps: 64
   gamma: 0.9
   gae_lambda: 0.95
   learning_rate: 0.03

@@ -57,6 +57,7 @@ CartPole-v1:
   adaptive_lr_kwargs:
     delta: 0.002
 
+# Pendulum: the critic needs more than 2 steps per batch (2 epochs: -1134 over 3 seeds; 10: about -217)
 Pendulum-v1:
   normalize: true
   n_envs: 4
@@ -64,7 +65,7 @@ Pendulum-v1:
   n_timesteps: !!float 2e5
   n_steps: 512
   batch_size: null
-  n_epochs: 2
+  n_epochs: 10
   gamma: 0.9
   gae_lambda: 0.95
   learning_rate: 0.03
