@@ -210,14 +210,21 @@ class Report:
             "|---|---|---|---|---|" + ("---|" if with_iqm else ""),
         )
         for s in present:
-            low, high = bootstrap_mean_ci(s.finals, self.rng) if s.n > 1 else (float("nan"),) * 2
+            ci = " [{:.1f}, {:.1f}]".format(*bootstrap_mean_ci(s.finals, self.rng)) if s.n > 1 else ""
             seeds = " / ".join(f"{v:.0f}" if abs(v) >= 100 else f"{v:.2f}" for v in s.finals)
-            row = f"| {s.env} | {s.label} | {s.n} | {np.mean(s.finals):.1f} [{low:.1f}, {high:.1f}] | {seeds} |"
+            row = f"| {s.env} | {s.label} | {s.n} | {np.mean(s.finals):.1f}{ci} | {seeds} |"
             self.out(row + (f" {iqm_ci(s.finals)} |" if with_iqm else ""))
         self.out("")
 
     def verdict(self, outcome: str, evidence: str) -> None:
         self.out(f"**Verdict: {outcome}.** {evidence}", "")
+
+    def reproduce(self, *groups: str) -> None:
+        self.out(
+            f"Reproduce: `python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups {' '.join(groups)}`, then "
+            "`python benchmarks/report.py`.",
+            "",
+        )
 
 
 def comparison_words(result: str, a: str, b: str) -> str:
@@ -237,7 +244,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "",
         "Song & Wu's report asks four questions of PPOKFAC (its Experiments section). Here each is answered on",
         "gymnasium MuJoCo `-v5` with this repository's code, from the runs in `benchmarks/results/runs` "
-        f"({n_runs} finished runs so far).",
+        f"({n_runs} finished run{'s' if n_runs != 1 else ''} so far).",
         "",
         "- **The runs.** `python benchmarks/sweep.py benchmarks/sweeps/report.yml` (resumable; see",
         "  `benchmarks/README.md`). Every run uses the packaged rl-zoo3 hyperparameters (`sb3_kfac/zoo/hyperparams`,",
@@ -263,6 +270,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "PPOSGD beats PPOKFAC on Swimmer.",
         "",
     )
+    r.reproduce("sample_complexity", "sample_complexity_seeds_3_4")
     r.figure("sample_complexity", [(e, [r.get(a, e) for a in ("ppokfac", "pposgd", "acktr")]) for e in envs])
     r.table([r.get(a, e) for e in envs for a in ("ppokfac", "pposgd", "acktr")])
     expected = {
@@ -320,6 +328,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     )
     batch_envs = ["Hopper-v5", "HalfCheetah-v5"]
     variants = ["n_steps_1024", "default", "n_steps_4096"]
+    r.reproduce("sample_complexity", "batch_size")
     r.figure("batch_size_timesteps", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs])
     r.figure("batch_size_updates", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs], "iterations")
     r.table([r.get("ppokfac", e, v) for e in batch_envs for v in variants])
@@ -353,6 +362,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     def epoch_settings(e: str) -> list[Setting | None]:
         return [r.get("acktr", e), r.get("ppokfac", e), r.get("ppokfac", e, "n_epochs_4"), r.get("ppokfac", e, "n_epochs_8")]
 
+    r.reproduce("sample_complexity", "epochs")
     r.figure("epochs", [(e, epoch_settings(e)) for e in batch_envs])
     r.table([s for e in batch_envs for s in epoch_settings(e)])
     rows = []
@@ -389,6 +399,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "side by side in one process ({doc}`benchmarks`).",
         "",
     )
+    r.reproduce("sample_complexity")
     r.out(
         "| env | PPOKFAC ms / iteration | PPOSGD ms / iteration | ratio | PPOKFAC total train() s | PPOSGD total s | "
         "PPOKFAC total wall s | PPOSGD total wall s |",
@@ -428,6 +439,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "",
     )
     swimmer = [r.get("ppokfac", "Swimmer-v5"), r.get("ppokfac", "Swimmer-v5", "linear_lr"), r.get("pposgd", "Swimmer-v5")]
+    r.reproduce("sample_complexity", "swimmer_linear_lr")
     r.figure("swimmer", [("Swimmer-v5", swimmer)])
     r.table(swimmer)
     results = [compare(swimmer[2], swimmer[0], r.rng), compare(swimmer[2], swimmer[1], r.rng)]
@@ -447,6 +459,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "machine's budget).",
         "",
     )
+    r.reproduce("humanoid")
     r.figure("humanoid", [("Humanoid-v5", humanoid)])
     r.table(humanoid)
     r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")

@@ -72,7 +72,7 @@ class Run:
 
 
 def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
-    """The runs of a sweep file, in its order (groups, then seeds, envs, variants, algorithms), without repeats."""
+    """The runs of a sweep file, in its order (groups, then envs, seeds, variants, algorithms), without repeats."""
     spec = yaml.safe_load(path.read_text())["groups"]
     unknown = set(groups or []) - set(spec)
     if unknown:
@@ -82,8 +82,9 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
         if groups and group_name not in groups:
             continue
         variants = group.get("variants") or {"default": {}}
-        for seed in group["seeds"]:
-            for env in group["envs"]:
+        # environments outermost: an environment's seeds finish together, so its comparisons come first
+        for env in group["envs"]:
+            for seed in group["seeds"]:
                 for variant, overrides in variants.items():
                     for algo in group["algos"]:
                         runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, dict(overrides or {})))
@@ -254,6 +255,9 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
                 command = [sys.executable, __file__, "--run-one", json.dumps(asdict(run)), "--results", str(results)]
                 with open(run.path(results, ".log"), "w") as log:  # the child keeps its own descriptor
                     process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=environment)
+                # the lock names the run's own process from now on: a sweep stopped without its runs (kill -9)
+                # leaves them running, and a sweep started next leaves them alone
+                run.path(results, ".lock").write_text(str(process.pid))
                 running[run] = (process, time.time())
             time.sleep(1.0)
             for run, (process, began) in list(running.items()):
