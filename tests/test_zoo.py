@@ -63,6 +63,13 @@ def _manager(algo: str, env_id: str, log_folder: Path, **kwargs: Any) -> KFACExp
     )
 
 
+def _conf(tmp_path: Path, env_id: str, **entry: Any) -> Path:
+    """A user's hyperparameter file with one entry."""
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({env_id: {"policy": "MlpPolicy", **entry}}))
+    return conf
+
+
 def _run_dir(log_folder: Path, algo: str, env_id: str) -> Path:
     runs = sorted((log_folder / algo).glob(f"{env_id}_*"))
     assert len(runs) == 1, runs
@@ -197,14 +204,8 @@ def _spy_init_kfac():
 
 @pytest.mark.parametrize("algo", ["ppokfac", "acktr"])
 def test_optimize_two_tiny_trials(algo, tmp_path):
-    conf = tmp_path / "conf.yml"
-    entry = {
-        "policy": "MlpPolicy",
-        "n_timesteps": 256,
-        "learning_rate": 0.03,
-        "kfac_kwargs": {"weight_decay": 0.0123, "damping": 0.5},
-    }
-    conf.write_text(yaml.safe_dump({"CartPole-v1": entry}))
+    kfac_kwargs = {"weight_decay": 0.0123, "damping": 0.5}
+    conf = _conf(tmp_path, "CartPole-v1", n_timesteps=256, learning_rate=0.03, kfac_kwargs=kfac_kwargs)
     with _spy_init_kfac() as spy:
         main(
             ["train", "--algo", algo, "--env", "CartPole-v1", "-f", str(tmp_path), "-conf", str(conf), "-optimize"]
@@ -231,19 +232,17 @@ def test_optimize_two_tiny_trials(algo, tmp_path):
 @pytest.mark.parametrize("algo", ["ppokfac", "acktr", "pposgd"])
 def test_yaml_wrappers(algo, tmp_path):
     """TimeFeatureWrapper (sb3-contrib) as env_wrapper, frame_stack, normalize with kwargs, a vec_env_wrapper."""
-    conf = tmp_path / "conf.yml"
-    entry = {
-        "policy": "MlpPolicy",
-        "n_timesteps": 128,
-        "n_steps": 64,
-        "env_wrapper": ["sb3_contrib.common.wrappers.TimeFeatureWrapper"],
-        "frame_stack": 2,
-        "normalize": "dict(norm_obs=True, norm_reward=False, clip_obs=5.0)",
-        "vec_env_wrapper": "stable_baselines3.common.vec_env.VecCheckNan",
-    }
-    if algo == "pposgd":
-        entry["batch_size"] = 64
-    conf.write_text(yaml.safe_dump({"Pendulum-v1": entry}))
+    conf = _conf(
+        tmp_path,
+        "Pendulum-v1",
+        n_timesteps=128,
+        n_steps=64,
+        env_wrapper=["sb3_contrib.common.wrappers.TimeFeatureWrapper"],
+        frame_stack=2,
+        normalize="dict(norm_obs=True, norm_reward=False, clip_obs=5.0)",
+        vec_env_wrapper="stable_baselines3.common.vec_env.VecCheckNan",
+        **({"batch_size": 64} if algo == "pposgd" else {}),
+    )
     manager = _manager(algo, "Pendulum-v1", tmp_path, config=str(conf), n_timesteps=128)
     model, _ = manager.setup_experiment()
     env = model.env
@@ -258,8 +257,7 @@ def test_yaml_wrappers(algo, tmp_path):
 
 
 def test_a_users_conf_file_wins_and_rl_zoo3_algorithms_keep_theirs(tmp_path):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 64, "n_steps": 32}}))
+    conf = _conf(tmp_path, "CartPole-v1", n_timesteps=64, n_steps=32)
     assert _manager("ppokfac", "CartPole-v1", tmp_path).config == str(hyperparams_path("ppokfac"))
     assert _manager("ppokfac", "CartPole-v1", tmp_path, config=str(conf)).config == str(conf)
     assert Path(_manager("ppo", "CartPole-v1", tmp_path).config).parent.parent.name == "rl_zoo3"
@@ -302,7 +300,6 @@ def test_a_key_the_algorithm_does_not_accept_fails_before_anything_is_built(para
 
 
 def test_an_unknown_key_in_a_yaml_file_is_named_with_its_file(tmp_path):
-    conf = tmp_path / "conf.yml"
-    conf.write_text(yaml.safe_dump({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 64, "n_stpes": 32}}))
+    conf = _conf(tmp_path, "CartPole-v1", n_timesteps=64, n_stpes=32)
     with pytest.raises(ValueError, match=rf"pposgd CartPole-v1 \({conf}\): unknown hyperparameter 'n_stpes'"):
         _manager("pposgd", "CartPole-v1", tmp_path, config=str(conf)).setup_experiment()
