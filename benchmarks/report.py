@@ -293,7 +293,8 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     if len(measured) < len(envs):
         r.verdict(
             "not measured yet" if not measured else "partly measured",
-            f"{len(measured)} of {len(envs)} environments have {MIN_SEEDS} seeds of both algorithms.",
+            f"Environments with {MIN_SEEDS} seeds of both algorithms so far: {len(measured)} of {len(envs)}"
+            + (f" ({', '.join(measured)})." if measured else "."),
         )
     else:
         agree = [e for e in envs if outcomes[e] == expected[e]]
@@ -412,7 +413,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
             continue
         per_k = np.mean([x["train_time"] / x["iterations"] for x in k.summaries]) * 1000
         per_s = np.mean([x["train_time"] / x["iterations"] for x in s.summaries]) * 1000
-        ratios.append((per_k / per_s, min(k.n, s.n)))
+        ratios.append((per_k / per_s, min(k.n, s.n), e))
         r.out(
             f"| {e} | {per_k:.1f} | {per_s:.1f} | {per_k / per_s:.3f} | "
             f"{np.mean([x['train_time'] for x in k.summaries]):.0f} | {np.mean([x['train_time'] for x in s.summaries]):.0f} | "
@@ -422,13 +423,16 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     cheetah = [r.get("ppokfac", "HalfCheetah-v5"), r.get("pposgd", "HalfCheetah-v5")]
     if all(cheetah):
         _time_figure(r, cheetah)
-    if not ratios or min(n for _, n in ratios) < MIN_SEEDS:
-        r.verdict("not measured yet", "Fewer than 3 seeds of both algorithms on some environment.")
+    ratios = [(x, e) for x, n, e in ratios if n >= MIN_SEEDS]
+    if not ratios:
+        r.verdict("not measured yet", f"No environment has {MIN_SEEDS} seeds of both algorithms yet.")
     else:
         outcome = "reproduced" if all(x < 1 for x, _ in ratios) else "not reproduced"
+        low, high = min(x for x, _ in ratios), max(x for x, _ in ratios)
+        span = f"{low:.3f}" if f"{low:.3f}" == f"{high:.3f}" else f"{low:.3f}–{high:.3f}"
+        where = ", ".join(e for _, e in ratios)
         r.verdict(
-            outcome,
-            f"PPOKFAC's time in train() is {min(x for x, _ in ratios):.3f}–{max(x for x, _ in ratios):.3f} of PPOSGD's.",
+            outcome, f"PPOKFAC's time in train() is {span} of PPOSGD's on {len(ratios)} of {len(envs)} environments ({where})."
         )
 
     # 5. Swimmer

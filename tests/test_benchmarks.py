@@ -134,7 +134,7 @@ def test_the_page_states_each_verdict(tmp_path):
     assert "| InvertedDoublePendulum-v5 | PPOKFAC ≈ PPOSGD (tie) | PPOKFAC > PPOSGD | no |" in page
     assert "| Swimmer-v5 | PPOKFAC < PPOSGD | PPOKFAC > PPOSGD | no |" in page
     assert "**Verdict: partly reproduced.** The comparison agrees with the report on 3 of 5 environments." in page
-    assert "**Verdict: reproduced.** PPOKFAC's time in train() is 0.050–0.050 of PPOSGD's." in page
+    assert "**Verdict: reproduced.** PPOKFAC's time in train() is 0.050 of PPOSGD's on 5 of 5 environments (" in page
     # no epochs or batch-size runs: never a verdict on them
     assert page.count("**Verdict: not measured yet.**") == 3
     assert (tmp_path / "results" / "sample_complexity.png").is_file()
