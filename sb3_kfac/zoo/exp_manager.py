@@ -18,8 +18,17 @@ from sb3_kfac.zoo.registration import ALGORITHMS, hyperparams_path
 
 #: keys of a YAML entry that rl-zoo3 consumes itself instead of passing them to the algorithm
 ZOO_KEYS = frozenset(
-    {"n_timesteps", "n_envs", "normalize", "env_wrapper", "vec_env_wrapper", "frame_stack", "callback", "monitor_kwargs"}
-    | {"env_kwargs"}
+    {
+        "n_timesteps",
+        "n_envs",
+        "normalize",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "frame_stack",
+        "callback",
+        "monitor_kwargs",
+        "env_kwargs",
+    }
 )
 #: constructor arguments that rl-zoo3 sets from its command line (an entry setting them would clash)
 SET_BY_ZOO = frozenset({"self", "env", "seed", "verbose", "device", "tensorboard_log", "_init_setup_model"})
@@ -85,23 +94,23 @@ def check_hyperparams(algorithm_class: type[BaseAlgorithm], hyperparams: dict[st
     :param hyperparams: the entry, as rl-zoo3 read it (before its preprocessing)
     :param where: the algorithm, env id and file, for the message
     """
+    for key in hyperparams:
+        if key in SET_BY_ZOO:
+            raise ValueError(f"{where}: {key!r} is set by rl-zoo3's command line, not in the entry")
     accepted = set(inspect.signature(algorithm_class.__init__).parameters) - SET_BY_ZOO
-    _check_keys(hyperparams, accepted | ZOO_KEYS, f"{where}: unknown hyperparameter", set(SET_BY_ZOO) - {"self"})
+    _check_keys(hyperparams, accepted | ZOO_KEYS, f"{where}: unknown hyperparameter")
     for key, allowed in NESTED_KEYS.items():
         if key not in accepted or hyperparams.get(key) is None:
             continue
         value = hyperparams[key]
         if not isinstance(value, dict):
             raise ValueError(f"{where}: {key} must be a mapping or a 'dict(...)' string, got {value!r}")
-        _check_keys(value, set(allowed), f"{where}: unknown {key} key", set())
+        _check_keys(value, set(allowed), f"{where}: unknown {key} key")
 
 
-def _check_keys(entry: dict[str, Any], allowed: set[str], prefix: str, from_command_line: set[str]) -> None:
+def _check_keys(entry: dict[str, Any], allowed: set[str], what: str) -> None:
     for key in entry:
-        if key in allowed:
-            continue
-        if key in from_command_line:
-            raise ValueError(f"{prefix.rsplit(':', 1)[0]}: {key!r} is set by rl-zoo3's command line, not in the entry")
-        close = difflib.get_close_matches(key, allowed, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ValueError(f"{prefix} {key!r}{hint}; allowed: {sorted(allowed)}")
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{what} {key!r}{hint}; allowed: {sorted(allowed)}")

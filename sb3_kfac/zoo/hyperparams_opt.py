@@ -29,8 +29,8 @@ def _sample_kfac_knobs(trial: optuna.Trial) -> dict[str, Any]:
     }
 
 
-def convert_acktr_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
-    """Constructor keywords from the values :func:`sample_acktr_params` drew.
+def convert_kfac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """Constructor keywords from the values :func:`sample_acktr_params` or :func:`sample_ppokfac_params` drew.
 
     :param sampled_params: the trial's parameters
     """
@@ -40,17 +40,9 @@ def convert_acktr_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         "adaptive_lr_kwargs": {"delta": sampled_params["delta"]},
         "kfac_kwargs": {"damping": sampled_params["damping"], "kl_clip": sampled_params["kl_clip"]},
     }
-    if "n_epochs" in sampled_params:
+    if "n_epochs" in sampled_params:  # PPOKFAC's
         hyperparams["n_epochs"] = sampled_params["n_epochs"]
     return hyperparams
-
-
-def convert_ppokfac_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
-    """Constructor keywords from the values :func:`sample_ppokfac_params` drew.
-
-    :param sampled_params: the trial's parameters
-    """
-    return convert_acktr_params(sampled_params)
 
 
 def sample_acktr_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -61,7 +53,7 @@ def sample_acktr_params(trial: optuna.Trial, n_actions: int, n_envs: int, additi
     :param n_envs: unused (rl-zoo3's sampler signature)
     :param additional_args: unused (rl-zoo3's sampler signature)
     """
-    return convert_acktr_params(_sample_kfac_knobs(trial))
+    return convert_kfac_params(_sample_kfac_knobs(trial))
 
 
 def sample_ppokfac_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
@@ -74,4 +66,4 @@ def sample_ppokfac_params(trial: optuna.Trial, n_actions: int, n_envs: int, addi
     """
     sampled = _sample_kfac_knobs(trial)
     sampled["n_epochs"] = trial.suggest_categorical("n_epochs", [1, 2, 4, 8])
-    return convert_ppokfac_params(sampled)
+    return convert_kfac_params(sampled)

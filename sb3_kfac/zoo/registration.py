@@ -17,12 +17,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from sb3_kfac.acktr import ACKTR
 from sb3_kfac.ppo_kfac import PPOKFAC
 from sb3_kfac.ppo_sgd import PPOSGD
-from sb3_kfac.zoo.hyperparams_opt import (
-    convert_acktr_params,
-    convert_ppokfac_params,
-    sample_acktr_params,
-    sample_ppokfac_params,
-)
+from sb3_kfac.zoo.hyperparams_opt import convert_kfac_params, sample_acktr_params, sample_ppokfac_params
 
 #: the rl-zoo3 names of our algorithms
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppokfac": PPOKFAC, "acktr": ACKTR, "pposgd": PPOSGD}
@@ -48,5 +43,5 @@ def register() -> None:
         {"ppokfac": sample_ppokfac_params, "acktr": sample_acktr_params, "pposgd": hyperparams_opt.sample_ppo_params}
     )
     hyperparams_opt.HYPERPARAMS_CONVERTER.update(
-        {"ppokfac": convert_ppokfac_params, "acktr": convert_acktr_params, "pposgd": hyperparams_opt.convert_onpolicy_params}
+        {"ppokfac": convert_kfac_params, "acktr": convert_kfac_params, "pposgd": hyperparams_opt.convert_onpolicy_params}
     )
