@@ -12,7 +12,11 @@ Every run writes its learning curve as it goes, one row per iteration, to
 - ``mean_return``: mean return of the last 100 training episodes, the report's measure (raw rewards, from
   the Monitor below VecNormalize), and ``episodes`` finished so far;
 - ``wall_time`` and ``train_time`` (seconds, cumulative; ``train_time`` is the time in ``train()``);
-- ``learning_rate`` (the adapted η of K-FAC runs) and ``kl`` (the KL of the last update).
+- ``learning_rate`` (the adapted η of K-FAC runs; PPOSGD's scheduled one);
+- ``kl``: the mean over the batch of KL(π_old ‖ π_new) across the whole update, the quantity the report's
+  step-size rule reads. K-FAC runs measure it themselves (``kl_after_update``); for PPOSGD the harness
+  measures the same thing around ``train()``, outside ``train_time``;
+- ``trust_scale``: the last K-FAC step's trust-region scale ν (1: the KL clip did not bind; K-FAC runs only).
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
@@ -26,6 +30,7 @@ unfinished run starts over. A ``.lock`` file marks a run in progress, so that tw
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import json
 import os
@@ -51,6 +56,7 @@ FIELDS = [
     "train_time",
     "learning_rate",
     "kl",
+    "trust_scale",
 ]
 
 
@@ -98,14 +104,17 @@ def run_one(run: Run, results: Path) -> None:
     import numpy as np
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.utils import obs_as_tensor
 
     import sb3_kfac
+    from sb3_kfac.common.kfac_update import mean_kl
     from sb3_kfac.zoo.exp_manager import KFACExperimentManager
 
     torch.set_num_threads(1)
     curve_path = run.path(results, ".csv")
     start = time.perf_counter()
     train_time = [0.0]
+    measured_kl: list[float | None] = [None]
 
     class CurveWriter(BaseCallback):
         """One row per iteration, written when the iteration's train() is over (SB3 has no event after it)."""
@@ -119,7 +128,8 @@ def run_one(run: Run, results: Path) -> None:
         def _write(self) -> None:
             model = self.model
             returns = [info["r"] for info in model.ep_info_buffer]
-            kl = getattr(model, "kl_after_update", None)
+            kl = getattr(model, "kl_after_update", measured_kl[0])
+            optimizer = getattr(model, "kfac_optimizer", None)
             self.iterations += 1
             self.writer.writerow(
                 {
@@ -132,6 +142,7 @@ def run_one(run: Run, results: Path) -> None:
                     "train_time": f"{train_time[0]:.4f}",
                     "learning_rate": f"{model.policy.optimizer.param_groups[0]['lr']:.6g}",
                     "kl": "" if kl is None else f"{kl:.6g}",
+                    "trust_scale": "" if optimizer is None else f"{optimizer.last_trust_scale:.6g}",
                 }
             )
             self.file.flush()
@@ -166,10 +177,20 @@ def run_one(run: Run, results: Path) -> None:
         model, saved_hyperparams = manager.setup_experiment()
         timed = model.train
 
+        def policy_distribution() -> Any:
+            # read the buffer directly: its get() would draw a permutation and shift the run's random stream
+            buffer = model.rollout_buffer
+            observations = buffer.observations.reshape((-1, *buffer.obs_shape))
+            with torch.no_grad():
+                return copy.copy(model.policy.get_distribution(obs_as_tensor(observations, model.device)))
+
         def train() -> None:
+            old = None if hasattr(model, "kl_after_update") else policy_distribution()
             began = time.perf_counter()
             timed()
             train_time[0] += time.perf_counter() - began
+            if old is not None:
+                measured_kl[0] = mean_kl(old, policy_distribution())
 
         model.train = train  # type: ignore[method-assign]
         writer = CurveWriter(file)

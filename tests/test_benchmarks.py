@@ -64,6 +64,10 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
             assert all(np.isfinite(float(r["mean_return"])) for r in rows)
             assert 0 < train[0] < train[-1] < wall[-1]  # cumulative, train() a part of the whole
             assert int(rows[-1]["episodes"]) == 4096 // 200  # Pendulum's episodes last 200 steps
+            # every update moved the policy: PPOSGD's KL is measured by the harness, K-FAC's by the algorithm
+            assert all(0 < float(r["kl"]) < 1 for r in rows)
+            scales = [r["trust_scale"] for r in rows]
+            assert all(0 < float(x) <= 1 for x in scales) if algo == "ppokfac" else scales == [""] * len(rows)
         summary = json.loads((results / f"{algo}__Pendulum-v1__small__4k__s0.json").read_text())
         assert summary["hyperparams"]["n_steps"] == "256" and summary["overrides"] == {"n_steps": 256}
         assert summary["final_return"] == pytest.approx(float(small[-1]["mean_return"]), abs=1e-3)
