@@ -15,7 +15,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +33,7 @@ DOCS = ROOT / "docs"
 MIN_SEEDS = 3
 BOOTSTRAP = 10_000
 RNG_SEED = 0
+DELTA = 0.002  # the report's trust-region radius δ for the KL-adaptive rule
 LABELS = {
     ("ppokfac", "default"): "PPOKFAC",
     ("pposgd", "default"): "PPOSGD",
@@ -40,6 +43,14 @@ LABELS = {
     ("ppokfac", "n_steps_1024"): "PPOKFAC, batch 1024",
     ("ppokfac", "n_steps_4096"): "PPOKFAC, batch 4096",
     ("ppokfac", "linear_lr"): "PPOKFAC, η decayed linearly",
+}
+# the report's sample-complexity claim: PPOKFAC against PPOSGD
+SAMPLE_COMPLEXITY_CLAIM = {
+    "HalfCheetah-v5": "better",
+    "Hopper-v5": "better",
+    "Reacher-v5": "better",
+    "InvertedDoublePendulum-v5": "tie",
+    "Swimmer-v5": "worse",
 }
 # published mean returns at about 1M steps (shared/reference/kfac-facts.md), older env versions
 PUBLISHED = {
@@ -64,6 +75,11 @@ class Curve:
     mean_return: np.ndarray
     train_time: np.ndarray
     wall_time: np.ndarray
+    # per iteration, NaN where a run did not record it (PPOSGD's KL before the harness measured it; trust
+    # scale outside K-FAC)
+    learning_rate: np.ndarray | None = None
+    kl: np.ndarray | None = None
+    trust_scale: np.ndarray | None = None
 
 
 @dataclass
@@ -93,7 +109,7 @@ def load(results: Path) -> dict[tuple[str, str, str], Setting]:
         summary = json.loads(summary_path.read_text())
         with open(summary_path.with_suffix(".csv")) as file:
             rows = [r for r in csv.DictReader(file) if r["mean_return"]]
-        curve = Curve(*(np.array([float(r[k]) for r in rows]) for k in Curve.__dataclass_fields__))
+        curve = Curve(*(np.array([float(r.get(k) or "nan") for r in rows]) for k in Curve.__dataclass_fields__))
         key = (summary["algo"], summary["variant"], summary["env"])
         setting = settings.setdefault(key, Setting(*key, summary["n_timesteps"], [], [], []))
         setting.finals.append(summary["final_return"])
@@ -184,6 +200,8 @@ class Report:
         self.figures = figures
         self.rng = np.random.default_rng(RNG_SEED)
         self.lines: list[str] = []
+        self.current = ""
+        self.verdicts: list[tuple[str, str, str]] = []  # (section, outcome, evidence)
 
     def get(self, algo: str, env: str, variant: str = "default") -> Setting | None:
         return self.settings.get((algo, variant, env))
@@ -216,8 +234,20 @@ class Report:
             self.out(row + (f" {iqm_ci(s.finals)} |" if with_iqm else ""))
         self.out("")
 
+    def section(self, title: str) -> None:
+        self.current = title
+        self.out(f"## {title}", "")
+
     def verdict(self, outcome: str, evidence: str) -> None:
+        self.verdicts.append((self.current, outcome, evidence))
         self.out(f"**Verdict: {outcome}.** {evidence}", "")
+
+    def summary(self) -> list[str]:
+        lines = ["## Summary", "", "| question | verdict | evidence |", "|---|---|---|"]
+        for title, outcome, evidence in self.verdicts:
+            anchor = re.sub(r"[^a-z0-9 -]", "", title.lower()).strip().replace(" ", "-")
+            lines.append(f"| [{title}](#{anchor}) | **{outcome}** | {evidence} |")
+        return lines + [""]
 
     def reproduce(self, *groups: str) -> None:
         self.out(
@@ -264,7 +294,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     )
 
     # 1. sample complexity
-    r.out("## 1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)", "")
+    r.section("1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)")
     r.out(
         "The report: PPOKFAC beats PPOSGD on HalfCheetah, Reacher and Hopper, ties on InvertedDoublePendulum;",
         "PPOSGD beats PPOKFAC on Swimmer.",
@@ -273,13 +303,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.reproduce("sample_complexity", "sample_complexity_seeds_3_4")
     r.figure("sample_complexity", [(e, [r.get(a, e) for a in ("ppokfac", "pposgd", "acktr")]) for e in envs])
     r.table([r.get(a, e) for e in envs for a in ("ppokfac", "pposgd", "acktr")])
-    expected = {
-        "HalfCheetah-v5": "better",
-        "Hopper-v5": "better",
-        "Reacher-v5": "better",
-        "InvertedDoublePendulum-v5": "tie",
-        "Swimmer-v5": "worse",
-    }
+    expected = SAMPLE_COMPLEXITY_CLAIM
     outcomes = {e: compare(r.get("ppokfac", e), r.get("pposgd", e), r.rng) for e in envs}
     r.out("| env | the report | measured here (final return) | agrees |", "|---|---|---|---|")
     for e in envs:
@@ -321,7 +345,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.out("")
 
     # 2. batch size
-    r.out("## 2. Batch size", "")
+    r.section("2. Batch size")
     r.out(
         "The report: larger batches are more efficient per update, smaller ones per timestep. PPOKFAC with 1024, 2048",
         "and 4096 samples per update on Hopper and HalfCheetah, against timesteps and against updates.",
@@ -333,11 +357,12 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.figure("batch_size_timesteps", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs])
     r.figure("batch_size_updates", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs], "iterations")
     r.table([r.get("ppokfac", e, v) for e in batch_envs for v in variants])
-    per_update = []
+    per_update, per_timestep = [], []
     for e in batch_envs:
         small, large = r.get("ppokfac", e, "n_steps_1024"), r.get("ppokfac", e, "n_steps_4096")
         if small is None or large is None or min(small.n, large.n) < MIN_SEEDS:
             per_update.append((e, "unmeasured", ""))
+            per_timestep.append((e, "unmeasured", ""))
             continue
         # at the number of updates the 4096 runs end with (1M / 4096), the 1024 runs' return
         k = min(c.iterations[-1] for c in large.curves)
@@ -346,14 +371,29 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         per_update.append(
             (e, result, f"after {k:.0f} updates: batch 4096 {np.mean(large.finals):.1f}, batch 1024 {np.mean(at_k):.1f}")
         )
-    r.out("| env | batch 4096 against 1024, at the same number of updates | numbers |", "|---|---|---|")
-    for e, result, text in per_update:
-        r.out(f"| {e} | {comparison_words(result, '4096', '1024')} | {text} |")
+        per_timestep.append(
+            (
+                e,
+                compare(small, large, r.rng),
+                f"at the end: batch 1024 {np.mean(small.finals):.1f}, batch 4096 {np.mean(large.finals):.1f}",
+            )
+        )
+    r.out("| env | the same number of updates | numbers | the same number of timesteps | numbers |", "|---|---|---|---|---|")
+    for (e, result, text), (_, by_steps, steps_text) in zip(per_update, per_timestep):
+        r.out(
+            f"| {e} | {comparison_words(result, '4096', '1024')} | {text} | "
+            f"{comparison_words(by_steps, '1024', '4096')} | {steps_text} |"
+        )
     r.out("")
+    r.out(
+        "The verdict is on the issue's claim, per update. The report also finds smaller batches ahead per timestep",
+        "(the right-hand columns), which follows from their taking more updates for the same samples.",
+        "",
+    )
     _claim_verdict(r, [res for _, res, _ in per_update], "better", "per update, the larger batch is ahead")
 
     # 3. epochs
-    r.out("## 3. Epochs", "")
+    r.section("3. Epochs")
     r.out(
         "The report: more epochs do not help, and one epoch (ACKTR) is usually best. PPOKFAC with 1 (ACKTR), 2, 4 and",
         "8 epochs on Hopper and HalfCheetah.",
@@ -392,7 +432,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         )
 
     # 4. optimization time
-    r.out("## 4. Optimization time", "")
+    r.section("4. Optimization time")
     r.out(
         "The report: K-FAC spends less time optimizing (2 K-FAC steps against 320 Adam steps per batch of 2048). Time",
         "in `train()` per iteration and in total, PPOKFAC against PPOSGD, one torch thread, from the same runs as",
@@ -436,7 +476,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         )
 
     # 5. Swimmer
-    r.out("## 5. Swimmer with a linearly decayed learning rate", "")
+    r.section("5. Swimmer with a linearly decayed learning rate")
     r.out(
         "The report: PPOSGD beats PPOKFAC on Swimmer with either learning-rate rule (KL-adapted, or decayed linearly",
         "from 0.03 to 0).",
@@ -455,7 +495,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     _claim_verdict(r, results, "better", "PPOSGD is ahead")
 
     # Humanoid
-    r.out("## Humanoid", "")
+    r.section("Humanoid")
     humanoid = [r.get("ppokfac", "Humanoid-v5"), r.get("pposgd", "Humanoid-v5")]
     r.out(
         "The report trains Humanoid (256, 256) for 10M steps and finds PPOKFAC ahead only after about 4M. What was",
@@ -467,7 +507,109 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.figure("humanoid", [("Humanoid-v5", humanoid)])
     r.table(humanoid)
     r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")
+
+    kl_ratio = _step_size_section(r, envs)
+    _discussion(r, outcomes, kl_ratio)
+    at = r.lines.index("## 1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)")
+    r.lines[at:at] = r.summary()
     out.write_text("\n".join(r.lines).rstrip() + "\n")
+
+
+def _discussion(r: Report, outcomes: dict[str, str], kl_ratio: float | None) -> None:
+    r.out("## What may explain the differences", "")
+    disagree = [e for e, o in outcomes.items() if o != "unmeasured" and o != SAMPLE_COMPLEXITY_CLAIM[e]]
+    if disagree:
+        r.out(f"Where the sample-complexity comparison differs from the report ({', '.join(disagree)}), these differ too:", "")
+    else:
+        r.out("The setups differ from the report's in these ways, which any comparison with its figures should weigh:", "")
+    r.out(
+        "- **Environments and code.** Gymnasium MuJoCo `-v5` (the `mujoco` bindings) against the report's `-v1`",
+        "  (mujoco-py); SB3's policies, initialization and `VecNormalize` against the report's TF1 baselines code.",
+        "  The published numbers in the table of question 1 show how far returns move between versions and codes.",
+        "- **The critic's updates.** The report's text takes the critic's Gauss-Newton matrix; here, as in",
+        "  baselines' `acktr`, the critic's Gauss-Newton term enters the same K-FAC step and trust region as the",
+        "  policy (`vf_fisher_coef` 1), so the critic gets 2 K-FAC steps per batch (ACKTR 1) where PPOSGD's gets",
+        "  320 Adam steps. The continuous ACKTR code the report builds on (baselines' `old_acktr_cont`,",
+        "  `shared/reference/kfac-facts.md`) fits the critic with a second K-FAC optimizer, 25 iterations per",
+        "  batch. The report's discussion names value estimation as a place where K-FAC's large steps may hurt.",
+    )
+    if kl_ratio is not None:
+        r.out(
+            f"- **How far each update goes.** The rule holds PPOKFAC's KL per update near δ = {DELTA} (the table",
+            f"  above); PPOSGD's clipped epochs move the policy {kl_ratio:.1f} times as far per batch. With the same",
+            "  samples, the larger policy change per batch can be what puts PPOSGD ahead where it is ahead; the",
+            "  report does not give its PPOSGD's KL.",
+        )
+    r.out(
+        f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting; the bootstrap rule separates only large differences, and",
+        "  a tie here is no evidence of equality.",
+        "",
+    )
+
+
+def second_half(setting: Setting, of: str) -> list[np.ndarray]:
+    """Each seed's values of a per-iteration column over the second half of its run, NaNs dropped."""
+    halves = []
+    for c in setting.curves:
+        values = getattr(c, of)
+        values = values[len(values) // 2 :] if values is not None else np.array([])
+        halves.append(values[np.isfinite(values)])
+    return [h for h in halves if len(h)]
+
+
+def step_size_row(setting: Setting) -> dict[str, float] | None:
+    """Second-half statistics of the step size, each seed's first, then the mean over seeds."""
+    kls = second_half(setting, "kl")
+    if not kls:
+        return None
+    lrs, scales = second_half(setting, "learning_rate"), second_half(setting, "trust_scale")
+    return {
+        "seeds": len(kls),
+        "lr": float(np.mean([np.median(x) for x in lrs])) if lrs else math.nan,
+        "kl": float(np.mean([np.median(x) for x in kls])),
+        "above": float(np.mean([np.mean(x >= 2 * DELTA) for x in kls])),
+        "below": float(np.mean([np.mean(x <= DELTA / 2) for x in kls])),
+        "clipped": float(np.mean([np.mean(x < 1) for x in scales])) if scales else math.nan,
+    }
+
+
+def _step_size_section(r: Report, envs: list[str]) -> float | None:
+    """The table of how far each update moved the policy; returns PPOSGD's median KL over PPOKFAC's (pooled)."""
+    r.out("## The step size at work", "")
+    r.out(
+        "How far one update (one batch) moves the policy: KL(π_old ‖ π_new), the mean over the batch, measured after",
+        f"the whole update, the quantity the report's rule reads (δ = {DELTA}). K-FAC runs measure it themselves; for",
+        "PPOSGD the harness measures the same thing around `train()` (PPOSGD runs finished before that was added",
+        "have no KL and are not counted). Statistics over the second half of each run, each seed's first, then the",
+        "mean over seeds; *KL clip binding* is the share of iterations whose last K-FAC step was scaled down by the",
+        "trust region (ν < 1).",
+        "",
+        "| env | setting | seeds | η (median) | KL per update (median) | KL ÷ δ | KL ≥ 2δ | KL ≤ δ/2 | KL clip binding |",
+        "|---|---|---|---|---|---|---|---|---|",
+    )
+    pooled: dict[str, list[float]] = {"ppokfac": [], "pposgd": []}
+    for e in envs + ["Humanoid-v5"]:
+        for (algo, variant, env), setting in sorted(r.settings.items(), key=lambda kv: (kv[0][1] != "default", kv[0])):
+            row = step_size_row(setting) if env == e else None
+            if row is None:
+                continue
+            if variant == "default" and algo in pooled:
+                pooled[algo].append(row["kl"])
+            clipped = "—" if math.isnan(row["clipped"]) else f"{row['clipped']:.0%}"
+            r.out(
+                f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | {row['kl'] / DELTA:.2f} | "
+                f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
+            )
+    r.out("")
+    if not pooled["ppokfac"] or not pooled["pposgd"]:
+        return None
+    ratio = float(np.mean(pooled["pposgd"]) / np.mean(pooled["ppokfac"]))
+    r.out(
+        f"Averaged over the environments above, one PPOSGD update moves the policy {ratio:.1f} times as far (in KL)",
+        "as one PPOKFAC update.",
+        "",
+    )
+    return ratio
 
 
 def _at(setting: Setting, finals: list[float]) -> Setting:

@@ -15,6 +15,7 @@ version = release
 
 extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.viewcode", "sphinx.ext.mathjax"]
 myst_enable_extensions = ["dollarmath", "amsmath"]
+myst_heading_anchors = 2  # results.md links its summary to its sections
 source_suffix = {".md": "markdown"}
 exclude_patterns = ["_build"]
 autodoc_member_order = "bysource"

@@ -142,3 +142,38 @@ def test_the_page_states_each_verdict(tmp_path):
     # no epochs or batch-size runs: never a verdict on them
     assert page.count("**Verdict: not measured yet.**") == 3
     assert (tmp_path / "results" / "sample_complexity.png").is_file()
+
+
+def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
+    """KL at 2δ in the second half of every PPOKFAC run, the clip binding on every other iteration; PPOSGD at 5δ."""
+    delta = report.DELTA
+    settings = {}
+    for algo, late_kl in (("ppokfac", 2 * delta), ("pposgd", 5 * delta)):
+        s = _setting([1000, 1010, 990], algo=algo)
+        for c in s.curves:
+            n = len(c.timesteps)
+            c.kl = np.where(np.arange(n) < n // 2, 100 * delta, late_kl)  # the first half must not count
+            c.learning_rate = np.full(n, 0.01)
+            c.trust_scale = np.tile([1.0, 0.5], n)[:n] if algo == "ppokfac" else np.full(n, np.nan)
+        s.summaries = [{"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488}] * 3
+        s.summaries = [x | {"wall_time": 600.0} for x in s.summaries]
+        settings[algo, "default", "Hopper-v5"] = s
+    row = report.step_size_row(settings["ppokfac", "default", "Hopper-v5"])
+    assert row["kl"] == pytest.approx(2 * delta) and row["above"] == 1.0 and row["below"] == 0.0
+    assert row["clipped"] == pytest.approx(0.5, abs=0.01) and row["seeds"] == 3
+    assert np.isnan(report.step_size_row(settings["pposgd", "default", "Hopper-v5"])["clipped"])
+    assert (
+        report.step_size_row(report.Setting("acktr", "default", "Hopper-v5", 1, [1.0], [report.Curve(*[np.ones(3)] * 5)], []))
+        is None
+    )
+
+    out = tmp_path / "results.md"
+    report.write_report(settings, out)
+    page = out.read_text()
+    assert "| Hopper-v5 | PPOKFAC | 3 | 0.01 | 0.004 | 2.00 | 100% | 0% | 50% |" in page
+    assert "| Hopper-v5 | PPOSGD | 3 | 0.01 | 0.01 | 5.00 | 100% | 0% | — |" in page
+    assert "one PPOSGD update moves the policy 2.5 times as far" in page
+    # the summary sits before the sections and links to them
+    summary = page.index("## Summary")
+    assert summary < page.index("## 1. Sample complexity")
+    assert "| [3. Epochs](#3-epochs) | **not measured yet** |" in page
