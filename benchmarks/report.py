@@ -515,6 +515,48 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     out.write_text("\n".join(r.lines).rstrip() + "\n")
 
 
+def _step_size_figure(r: Report, envs: list[str]) -> None:
+    """η and the per-update KL against timesteps (median over seeds, smoothed over 10 updates), δ marked."""
+    if not envs:
+        return
+    fig, axes = plt.subplots(2, len(envs), figsize=(4.6 * len(envs), 5.6), squeeze=False, sharex=True)
+    for column, env in enumerate(envs):
+        for i, algo in enumerate(("ppokfac", "acktr", "pposgd")):
+            setting = r.get(algo, env)
+            if setting is None:
+                continue
+            for row, of in enumerate(("learning_rate", "kl")):
+                curves = [c for c in setting.curves if getattr(c, of) is not None and np.isfinite(getattr(c, of)).any()]
+                if not curves:
+                    continue
+                n = min(len(c.timesteps) for c in curves)
+                values = np.nanmedian(np.array([getattr(c, of)[:n] for c in curves]), axis=0)
+                smooth = np.convolve(values, np.ones(10) / 10, mode="valid")
+                axes[row][column].plot(
+                    curves[0].timesteps[9:n], smooth, color=f"C{i}", label=f"{setting.label} ({len(curves)})"
+                )
+        axes[0][column].set_title(env)
+        axes[0][column].set_ylabel("η")
+        axes[1][column].set_ylabel("KL(π_old ‖ π_new) per update")
+        axes[1][column].set_xlabel("timesteps")
+        for row in (0, 1):
+            axes[row][column].set_yscale("log")
+            axes[row][column].grid(alpha=0.3)
+        for level, style in ((DELTA / 2, ":"), (DELTA, "--"), (2 * DELTA, ":")):
+            axes[1][column].axhline(level, color="k", linestyle=style, linewidth=0.8)
+        axes[0][column].legend(fontsize=7)
+    fig.tight_layout()
+    r.figures.mkdir(parents=True, exist_ok=True)
+    fig.savefig(r.figures / "step_size.png", dpi=110)
+    plt.close(fig)
+    r.out(
+        "![step_size](results/step_size.png)",
+        "",
+        "Median over seeds, smoothed over 10 updates; dashed: δ, dotted: δ/2 and 2δ, where the rule changes η.",
+        "",
+    )
+
+
 def _discussion(r: Report, outcomes: dict[str, str], kl_ratio: float | None) -> None:
     r.out("## What may explain the differences", "")
     disagree = [e for e, o in outcomes.items() if o != "unmeasured" and o != SAMPLE_COMPLEXITY_CLAIM[e]]
@@ -601,6 +643,7 @@ def _step_size_section(r: Report, envs: list[str]) -> float | None:
                 f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
             )
     r.out("")
+    _step_size_figure(r, [e for e in envs if r.get("ppokfac", e) is not None][:2])
     if not pooled["ppokfac"] or not pooled["pposgd"]:
         return None
     ratio = float(np.mean(pooled["pposgd"]) / np.mean(pooled["ppokfac"]))
