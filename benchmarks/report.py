@@ -643,7 +643,8 @@ def _step_size_section(r: Report, envs: list[str]) -> float | None:
                 f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
             )
     r.out("")
-    _step_size_figure(r, [e for e in envs if r.get("ppokfac", e) is not None][:2])
+    measured = [e for e in envs if any(step_size_row(s) for a in ("ppokfac", "acktr") if (s := r.get(a, e)) is not None)]
+    _step_size_figure(r, measured[:2])
     if not pooled["ppokfac"] or not pooled["pposgd"]:
         return None
     ratio = float(np.mean(pooled["pposgd"]) / np.mean(pooled["ppokfac"]))
