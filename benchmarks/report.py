@@ -43,6 +43,7 @@ LABELS = {
     ("ppokfac", "n_steps_1024"): "PPOKFAC, batch 1024",
     ("ppokfac", "n_steps_4096"): "PPOKFAC, batch 4096",
     ("ppokfac", "linear_lr"): "PPOKFAC, η decayed linearly",
+    ("ppokfac", "delta_0.01"): "PPOKFAC, δ 0.01",
 }
 # the report's sample-complexity claim: PPOKFAC against PPOSGD
 SAMPLE_COMPLEXITY_CLAIM = {
@@ -509,6 +510,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")
 
     kl_ratio = _step_size_section(r, envs)
+    _wider_trust_region(r)
     _discussion(r, outcomes, kl_ratio)
     at = r.lines.index("## 1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)")
     r.lines[at:at] = r.summary()
@@ -553,6 +555,26 @@ def _step_size_figure(r: Report, envs: list[str]) -> None:
         "![step_size](results/step_size.png)",
         "",
         "Median over seeds, smoothed over 10 updates; dashed: δ, dotted: δ/2 and 2δ, where the rule changes η.",
+        "",
+    )
+
+
+def _wider_trust_region(r: Report) -> None:
+    """Not one of the report's claims: PPOKFAC with δ 0.01 on Hopper, against δ 0.002 and PPOSGD."""
+    env = "Hopper-v5"
+    wide, default, sgd = r.get("ppokfac", env, "delta_0.01"), r.get("ppokfac", env), r.get("pposgd", env)
+    r.out("## Beyond the report: a wider trust region on Hopper", "")
+    r.out(
+        f"Not one of the report's experiments. PPOKFAC with δ = 0.01 (5 times the report's {DELTA}), everything",
+        "else as in question 1, to see whether the step size per update accounts for the gap to PPOSGD.",
+        "",
+    )
+    r.reproduce("sample_complexity", "trust_region_radius")
+    r.figure("trust_region_radius", [(env, [default, wide, sgd])])
+    r.table([default, wide, sgd])
+    r.out(
+        f"δ 0.01 against δ {DELTA}: {comparison_words(compare(wide, default, r.rng), '0.01', str(DELTA))}; "
+        f"against PPOSGD: {comparison_words(compare(wide, sgd, r.rng), 'PPOKFAC δ 0.01', 'PPOSGD')}.",
         "",
     )
 

@@ -36,6 +36,15 @@ groups:
     n_timesteps: 1000000
     variants:
       linear_lr: {adaptive_lr: false, learning_rate: lin_0.03}
+  # not in the report: does a wider trust region close the gap to PPOSGD, whose updates move the policy
+  # several times δ per batch (docs/results.md, "The step size at work")?
+  trust_region_radius:
+    algos: [ppokfac]
+    envs: [Hopper-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      delta_0.01: {adaptive_lr_kwargs: {delta: 0.01}}
   # 1. the goal of five seeds
   sample_complexity_seeds_3_4:
     algos: [ppokfac, pposgd, acktr]
