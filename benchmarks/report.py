@@ -634,11 +634,13 @@ def step_size_row(setting: Setting) -> dict[str, float] | None:
         "above": float(np.mean([np.mean(x >= 2 * DELTA) for x in kls])),
         "below": float(np.mean([np.mean(x <= DELTA / 2) for x in kls])),
         "clipped": float(np.mean([np.mean(x < 1) for x in scales])) if scales else math.nan,
+        "clipped_seeds": len(scales),
     }
 
 
 def _step_size_section(r: Report, envs: list[str]) -> float | None:
-    """The table of how far each update moved the policy; returns PPOSGD's median KL over PPOKFAC's (pooled)."""
+    """The table of how far each update moved the policy; returns PPOSGD's KL over PPOKFAC's, the mean of the
+    per-environment ratios over the environments where both were measured (None where there is none)."""
     r.out("## The step size at work", "")
     r.out(
         "How far one update (one batch) moves the policy: KL(π_old ‖ π_new), the mean over the batch, measured after",
@@ -646,20 +648,22 @@ def _step_size_section(r: Report, envs: list[str]) -> float | None:
         "PPOSGD the harness measures the same thing around `train()` (PPOSGD runs finished before that was added",
         "have no KL and are not counted). Statistics over the second half of each run, each seed's first, then the",
         "mean over seeds; *KL clip binding* is the share of iterations whose last K-FAC step was scaled down by the",
-        "trust region (ν < 1).",
+        "trust region (ν < 1), with the number of seeds that recorded it where fewer did.",
         "",
         "| env | setting | seeds | η (median) | KL per update (median) | KL ÷ δ | KL ≥ 2δ | KL ≤ δ/2 | KL clip binding |",
         "|---|---|---|---|---|---|---|---|---|",
     )
-    pooled: dict[str, list[float]] = {"ppokfac": [], "pposgd": []}
+    kl_of: dict[tuple[str, str], float] = {}
     for e in envs + ["Humanoid-v5"]:
         for (algo, variant, env), setting in sorted(r.settings.items(), key=lambda kv: (kv[0][1] != "default", kv[0])):
             row = step_size_row(setting) if env == e else None
             if row is None:
                 continue
-            if variant == "default" and algo in pooled:
-                pooled[algo].append(row["kl"])
+            if variant == "default":
+                kl_of[algo, env] = row["kl"]
             clipped = "—" if math.isnan(row["clipped"]) else f"{row['clipped']:.0%}"
+            if row["clipped_seeds"] not in (0, row["seeds"]):
+                clipped += f" ({row['clipped_seeds']} seed{'s' if row['clipped_seeds'] > 1 else ''})"
             r.out(
                 f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | {row['kl'] / DELTA:.2f} | "
                 f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
@@ -667,12 +671,15 @@ def _step_size_section(r: Report, envs: list[str]) -> float | None:
     r.out("")
     measured = [e for e in envs if any(step_size_row(s) for a in ("ppokfac", "acktr") if (s := r.get(a, e)) is not None)]
     _step_size_figure(r, measured[:2])
-    if not pooled["ppokfac"] or not pooled["pposgd"]:
+    both = [e for e in envs if ("ppokfac", e) in kl_of and ("pposgd", e) in kl_of]
+    if not both:
         return None
-    ratio = float(np.mean(pooled["pposgd"]) / np.mean(pooled["ppokfac"]))
+    ratios = [kl_of["pposgd", e] / kl_of["ppokfac", e] for e in both]
+    ratio = float(np.mean(ratios))
+    each = ", ".join(f"{e} {x:.1f}" for e, x in zip(both, ratios))
     r.out(
-        f"Averaged over the environments above, one PPOSGD update moves the policy {ratio:.1f} times as far (in KL)",
-        "as one PPOKFAC update.",
+        f"One PPOSGD update moves the policy {ratio:.1f} times as far (in KL) as one PPOKFAC update, the mean over the",
+        f"environments where both were measured ({each}).",
         "",
     )
     return ratio

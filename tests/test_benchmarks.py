@@ -172,7 +172,7 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
     page = out.read_text()
     assert "| Hopper-v5 | PPOKFAC | 3 | 0.01 | 0.004 | 2.00 | 100% | 0% | 50% |" in page
     assert "| Hopper-v5 | PPOSGD | 3 | 0.01 | 0.01 | 5.00 | 100% | 0% | — |" in page
-    assert "one PPOSGD update moves the policy 2.5 times as far" in page
+    assert "One PPOSGD update moves the policy 2.5 times as far" in page and "(Hopper-v5 2.5)" in page
     # the summary sits before the sections and links to them
     summary = page.index("## Summary")
     assert summary < page.index("## 1. Sample complexity")
