@@ -597,6 +597,19 @@ def _discussion(r: Report, outcomes: dict[str, str], kl_ratio: float | None) -> 
         "  `shared/reference/kfac-facts.md`) fits the critic with a second K-FAC optimizer, 25 iterations per",
         "  batch. The report's discussion names value estimation as a place where K-FAC's large steps may hurt.",
     )
+    rows = [step_size_row(st) for (algo, variant, _), st in r.settings.items() if algo in ("ppokfac", "acktr")]
+    shares = [x["clipped"] for x in rows if x is not None and not math.isnan(x["clipped"])]
+    if shares:
+        span = f"{max(shares):.0%}" if f"{min(shares):.0%}" == f"{max(shares):.0%}" else f"{min(shares):.0%}–{max(shares):.0%}"
+        r.out(
+            f"- **Which bound sets the step.** K-FAC's own KL clip (`kl_clip`) binds on {span} of the iterations",
+            "  of the K-FAC runs that recorded it (per setting): "
+            + (
+                "at the η the rule settles on, the adaptive η alone sets the step."
+                if max(shares) < 0.1
+                else "the clip, not only the adaptive η, limits the step in some settings."
+            ),
+        )
     if kl_ratio is not None:
         r.out(
             f"- **How far each update goes.** The rule holds PPOKFAC's KL per update near δ = {DELTA} (the table",
