@@ -202,6 +202,7 @@ class Report:
         self.rng = np.random.default_rng(RNG_SEED)
         self.lines: list[str] = []
         self.current = ""
+        self.first_section: int | None = None  # where the summary goes
         self.verdicts: list[tuple[str, str, str]] = []  # (section, outcome, evidence)
 
     def get(self, algo: str, env: str, variant: str = "default") -> Setting | None:
@@ -236,6 +237,8 @@ class Report:
         self.out("")
 
     def section(self, title: str) -> None:
+        if self.first_section is None:
+            self.first_section = len(self.lines)
         self.current = title
         self.out(f"## {title}", "")
 
@@ -509,10 +512,11 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.table(humanoid)
     r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")
 
-    kl_ratio = _step_size_section(r, envs)
+    steps = {key: row for key, setting in r.settings.items() if (row := step_size_row(setting)) is not None}
+    kl_ratio = _step_size_section(r, envs, steps)
     _wider_trust_region(r)
-    _discussion(r, outcomes, kl_ratio)
-    at = r.lines.index("## 1. Sample complexity: PPOKFAC against PPOSGD (and ACKTR)")
+    _discussion(r, outcomes, kl_ratio, steps)
+    at = r.first_section or 0
     r.lines[at:at] = r.summary()
     out.write_text("\n".join(r.lines).rstrip() + "\n")
 
@@ -579,7 +583,9 @@ def _wider_trust_region(r: Report) -> None:
     )
 
 
-def _discussion(r: Report, outcomes: dict[str, str], kl_ratio: float | None) -> None:
+def _discussion(
+    r: Report, outcomes: dict[str, str], kl_ratio: float | None, steps: dict[tuple[str, str, str], dict[str, float]]
+) -> None:
     r.out("## What may explain the differences", "")
     disagree = [e for e, o in outcomes.items() if o != "unmeasured" and o != SAMPLE_COMPLEXITY_CLAIM[e]]
     if disagree:
@@ -597,8 +603,9 @@ def _discussion(r: Report, outcomes: dict[str, str], kl_ratio: float | None) -> 
         "  `shared/reference/kfac-facts.md`) fits the critic with a second K-FAC optimizer, 25 iterations per",
         "  batch. The report's discussion names value estimation as a place where K-FAC's large steps may hurt.",
     )
-    rows = [step_size_row(st) for (algo, variant, _), st in r.settings.items() if algo in ("ppokfac", "acktr")]
-    shares = [x["clipped"] for x in rows if x is not None and not math.isnan(x["clipped"])]
+    shares = [
+        x["clipped"] for (algo, _, _), x in steps.items() if algo in ("ppokfac", "acktr") and not math.isnan(x["clipped"])
+    ]
     if shares:
         span = f"{max(shares):.0%}" if f"{min(shares):.0%}" == f"{max(shares):.0%}" else f"{min(shares):.0%}–{max(shares):.0%}"
         r.out(
@@ -651,7 +658,7 @@ def step_size_row(setting: Setting) -> dict[str, float] | None:
     }
 
 
-def _step_size_section(r: Report, envs: list[str]) -> float | None:
+def _step_size_section(r: Report, envs: list[str], steps: dict[tuple[str, str, str], dict[str, float]]) -> float | None:
     """The table of how far each update moved the policy; returns PPOSGD's KL over PPOKFAC's, the mean of the
     per-environment ratios over the environments where both were measured (None where there is none)."""
     r.out("## The step size at work", "")
@@ -666,23 +673,24 @@ def _step_size_section(r: Report, envs: list[str]) -> float | None:
         "| env | setting | seeds | η (median) | KL per update (median) | KL ÷ δ | KL ≥ 2δ | KL ≤ δ/2 | KL clip binding |",
         "|---|---|---|---|---|---|---|---|---|",
     )
+    order = envs + ["Humanoid-v5"]
     kl_of: dict[tuple[str, str], float] = {}
-    for e in envs + ["Humanoid-v5"]:
-        for (algo, variant, env), setting in sorted(r.settings.items(), key=lambda kv: (kv[0][1] != "default", kv[0])):
-            row = step_size_row(setting) if env == e else None
-            if row is None:
-                continue
-            if variant == "default":
-                kl_of[algo, env] = row["kl"]
-            clipped = "—" if math.isnan(row["clipped"]) else f"{row['clipped']:.0%}"
-            if row["clipped_seeds"] not in (0, row["seeds"]):
-                clipped += f" ({row['clipped_seeds']} seed{'s' if row['clipped_seeds'] > 1 else ''})"
-            r.out(
-                f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | {row['kl'] / DELTA:.2f} | "
-                f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
-            )
+    for (algo, variant, env), row in sorted(
+        ((k, v) for k, v in steps.items() if k[2] in order),
+        key=lambda kv: (order.index(kv[0][2]), kv[0][1] != "default", kv[0]),
+    ):
+        setting = r.settings[algo, variant, env]
+        if variant == "default":
+            kl_of[algo, env] = row["kl"]
+        clipped = "—" if math.isnan(row["clipped"]) else f"{row['clipped']:.0%}"
+        if row["clipped_seeds"] not in (0, row["seeds"]):
+            clipped += f" ({row['clipped_seeds']} seed{'s' if row['clipped_seeds'] > 1 else ''})"
+        r.out(
+            f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | {row['kl'] / DELTA:.2f} | "
+            f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
+        )
     r.out("")
-    measured = [e for e in envs if any(step_size_row(s) for a in ("ppokfac", "acktr") if (s := r.get(a, e)) is not None)]
+    measured = [e for e in envs if any((a, "default", e) in steps for a in ("ppokfac", "acktr"))]
     _step_size_figure(r, measured[:2])
     both = [e for e in envs if ("ppokfac", e) in kl_of and ("pposgd", e) in kl_of]
     if not both:
