@@ -45,15 +45,15 @@ groups:
     n_timesteps: 1000000
     variants:
       delta_0.01: {adaptive_lr_kwargs: {delta: 0.01}}
-  # 1. the goal of five seeds
-  sample_complexity_seeds_3_4:
-    algos: [ppokfac, pposgd, acktr]
-    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
-    seeds: [3, 4]
-    n_timesteps: 1000000
   # Humanoid, (256, 256): as long as the machine allows (the report: 10M steps)
   humanoid:
     algos: [ppokfac, pposgd]
     envs: [Humanoid-v5]
     seeds: [0]
     n_timesteps: 2000000
+  # 1. the goal of five seeds
+  sample_complexity_seeds_3_4:
+    algos: [ppokfac, pposgd, acktr]
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
+    seeds: [3, 4]
+    n_timesteps: 1000000
