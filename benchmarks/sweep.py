@@ -261,7 +261,8 @@ def _progress(run: Run, results: Path) -> int:
 def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int:
     results.mkdir(parents=True, exist_ok=True)
     pending = [r for r in runs if not r.path(results, ".json").exists()]
-    print(f"{len(runs)} runs, {len(runs) - len(pending)} finished before, {len(pending)} to do, {jobs} at a time")
+    to_do = len(pending)
+    print(f"{len(runs)} runs, {len(runs) - to_do} finished before, {to_do} to do, {jobs} at a time")
     running: dict[Run, tuple[subprocess.Popen, float]] = {}
     failures = 0
     done = 0
@@ -290,7 +291,7 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
                 if process.returncode == 0 and run.path(results, ".json").exists():
                     done += 1
                     final = json.loads(run.path(results, ".json").read_text())["final_return"]
-                    print(f"[{done}/{len(runs)}] finished {run.name} in {minutes:.1f} min: final return {final}", flush=True)
+                    print(f"[{done}/{to_do}] finished {run.name} in {minutes:.1f} min: final return {final}", flush=True)
                 else:
                     failures += 1
                     print(f"FAILED {run.name} (exit {process.returncode}); see {run.path(results, '.log')}", flush=True)

@@ -80,6 +80,12 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in results.iterdir()} == before
     assert not list(results.glob("*.lock"))
 
+    # a resumed sweep counts its progress against what it has to do, not against every run
+    (results / "pposgd__Pendulum-v1__small__4k__s0.json").unlink()
+    resumed = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+    assert "4 runs, 3 finished before, 1 to do" in resumed
+    assert "[1/1] finished pposgd__Pendulum-v1__small__4k__s0" in resumed
+
 
 def test_a_run_held_by_a_live_sweep_is_left_to_it(tmp_path):
     run = sweep.Run("ppokfac", "Pendulum-v1", 0, 4096)
