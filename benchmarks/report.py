@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import math
 import platform
@@ -33,6 +34,7 @@ DOCS = ROOT / "docs"
 MIN_SEEDS = 3
 BOOTSTRAP = 10_000
 RNG_SEED = 0
+EPOCHS = (1, 2, 4, 8)  # question 3: 1 is ACKTR, 2 PPOKFAC's default
 DELTA = 0.002  # the report's trust-region radius δ for the KL-adaptive rule
 LABELS = {
     ("ppokfac", "default"): "PPOKFAC",
@@ -404,35 +406,35 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "",
     )
 
-    def epoch_settings(e: str) -> list[Setting | None]:
+    def epoch_settings(e: str) -> list[Setting | None]:  # in the order of EPOCHS
         return [r.get("acktr", e), r.get("ppokfac", e), r.get("ppokfac", e, "n_epochs_4"), r.get("ppokfac", e, "n_epochs_8")]
 
     r.reproduce("sample_complexity", "epochs")
     r.figure("epochs", [(e, epoch_settings(e)) for e in batch_envs])
     r.table([s for e in batch_envs for s in epoch_settings(e)])
+    # every pair, more epochs against fewer: "one epoch is best" must hold against 4 and 8 as well as 2
+    pairs = [(more, fewer) for fewer, more in itertools.combinations(EPOCHS, 2)]
     rows = []
     for e in batch_envs:
-        one, two, four, eight = epoch_settings(e)
-        rows.append((e, compare(one, two, r.rng), compare(four, two, r.rng), compare(eight, two, r.rng)))
-    r.out("| env | 1 epoch (ACKTR) vs 2 | 4 vs 2 | 8 vs 2 |", "|---|---|---|---|")
-    for e, a, b, c in rows:
-        r.out(f"| {e} | {comparison_words(a, '1', '2')} | {comparison_words(b, '4', '2')} | {comparison_words(c, '8', '2')} |")
-    r.out("")
-    more_help = [x for _, _, b, c in rows for x in (b, c)]
-    acktr_best = [a for _, a, _, _ in rows]
-    if "unmeasured" in more_help + acktr_best:
-        r.verdict("not measured yet", "Some epoch settings have fewer than 3 finished seeds.")
+        by_epochs = dict(zip(EPOCHS, epoch_settings(e)))
+        rows.append((e, {(m, f): compare(by_epochs[m], by_epochs[f], r.rng) for m, f in pairs}))
+    r.out("| env | " + " | ".join(f"{m} vs {f}" for m, f in pairs) + " |", "|---|" + "---|" * len(pairs))
+    for e, results in rows:
+        r.out(f"| {e} | " + " | ".join(comparison_words(results[m, f], str(m), str(f)) for m, f in pairs) + " |")
+    r.out("", "Epochs: 1 is ACKTR, 2 PPOKFAC's default.", "")
+    if any(x == "unmeasured" for _, results in rows for x in results.values()):
+        r.verdict("not measured yet", f"Some epoch settings have fewer than {MIN_SEEDS} finished seeds.")
     else:
-        no_help = all(x != "better" for x in more_help)
-        acktr = sum(a in ("better", "tie") for a in acktr_best)
-        if no_help and acktr == len(rows):
+        helped = sum(x == "better" for _, results in rows for x in results.values())
+        acktr = sum(all(results[m, 1] in ("worse", "tie") for m in EPOCHS[1:]) for _, results in rows)
+        if helped == 0 and acktr == len(rows):
             outcome = "reproduced"
         else:
-            outcome = "partly reproduced" if no_help or acktr else "not reproduced"
+            outcome = "partly reproduced" if helped == 0 or acktr else "not reproduced"
         r.verdict(
             outcome,
-            f"More epochs {'never beat' if no_help else 'beat'} 2 epochs; one epoch is best or tied "
-            f"on {acktr} of {len(rows)} environments.",
+            f"More epochs beat fewer in {helped} of {len(rows) * len(pairs)} comparisons; no other number of epochs "
+            f"beats one epoch (ACKTR) on {acktr} of {len(rows)} environments.",
         )
 
     # 4. optimization time

@@ -95,10 +95,11 @@ def test_a_run_held_by_a_live_sweep_is_left_to_it(tmp_path):
     assert sweep._take(run, tmp_path)
 
 
-def _setting(finals, algo="ppokfac", variant="default", env="Hopper-v5"):
+def _setting(finals, algo="ppokfac", variant="default", env="Hopper-v5", n_steps=2048):
+    """Seeds whose return grows linearly with the timesteps to its final value, one iteration per n_steps."""
     curves = []
     for final in finals:
-        t = np.arange(2048, 1_000_001, 2048.0)
+        t = np.arange(n_steps, 1_000_001, float(n_steps))
         curves.append(report.Curve(t, np.arange(1, len(t) + 1.0), final * t / t[-1], 0.01 * t, 0.1 * t))
     return report.Setting(algo, variant, env, 1_000_000, list(finals), curves, [])
 
@@ -183,3 +184,67 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
     summary = page.index("## Summary")
     assert summary < page.index("## 1. Sample complexity")
     assert "| [3. Epochs](#3-epochs) | **not measured yet** |" in page
+
+
+def _page(tmp_path, settings) -> str:
+    for s in settings.values():
+        s.summaries = [
+            {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488, "wall_time": 600.0}
+        ] * s.n
+    out = tmp_path / "results.md"
+    report.write_report(settings, out)
+    return out.read_text()
+
+
+def _verdict(page: str, section: str) -> str:
+    body = page[page.index(f"## {section}") :]
+    return body[body.index("**Verdict: ") :].split("\n", 1)[0]
+
+
+def test_the_batch_size_verdict_compares_at_the_same_number_of_updates(tmp_path):
+    """Equal returns per timestep: at 1M / 4096 updates the 1024 batches have seen a quarter of the samples."""
+    settings = {}
+    for env in ("Hopper-v5", "HalfCheetah-v5"):
+        settings["ppokfac", "default", env] = _setting([990, 1000, 1010], env=env)
+        for n in (1024, 4096):
+            settings["ppokfac", f"n_steps_{n}", env] = _setting([990, 1000, 1010], "ppokfac", f"n_steps_{n}", env, n)
+    page = _page(tmp_path, settings)
+    assert "| Hopper-v5 | 4096 > 1024 | after 244 updates: batch 4096 1000.0, batch 1024 250.0 | 1024 ≈ 4096 (tie) |" in page
+    verdict = _verdict(page, "2. Batch size")
+    assert verdict.startswith("**Verdict: reproduced.** per update, the larger batch is ahead in 2 of 2")
+
+
+@pytest.mark.parametrize(
+    "finals, verdict",
+    [
+        # more epochs never help and one epoch is never beaten: the report's claim
+        ({1: [990, 1000, 1010], 2: [990, 1000, 1010], 4: [980, 990, 1000], 8: [490, 500, 510]}, "reproduced"),
+        # 8 epochs beat 1 but tie the noisy 2 (and 2 ties 1): against 2 alone this would read "reproduced"
+        ({1: [990, 1000, 1010], 2: [500, 1250, 2000], 4: [990, 1000, 1010], 8: [1490, 1500, 1510]}, "not reproduced"),
+        # one epoch is never beaten, but 8 epochs beat 4
+        ({1: [990, 1000, 1010], 2: [990, 1000, 1010], 4: [490, 500, 510], 8: [990, 1000, 1010]}, "partly reproduced"),
+    ],
+)
+def test_the_epochs_verdict_compares_every_pair(tmp_path, finals, verdict):
+    settings = {}
+    for env in ("Hopper-v5", "HalfCheetah-v5"):
+        settings["acktr", "default", env] = _setting(finals[1], "acktr", env=env)
+        settings["ppokfac", "default", env] = _setting(finals[2], env=env)
+        for e in (4, 8):
+            settings["ppokfac", f"n_epochs_{e}", env] = _setting(finals[e], "ppokfac", f"n_epochs_{e}", env)
+    page = _page(tmp_path, settings)
+    assert _verdict(page, "3. Epochs").startswith(f"**Verdict: {verdict}.**")
+    if verdict == "not reproduced":
+        assert "| Hopper-v5 | 2 ≈ 1 (tie) | 4 ≈ 1 (tie) | 8 > 1 | 4 ≈ 2 (tie) | 8 ≈ 2 (tie) | 8 > 4 |" in page
+        assert "More epochs beat fewer in 4 of 12 comparisons; no other number of epochs beats one epoch" in page
+
+
+def test_the_swimmer_verdict_needs_ppo_sgd_ahead_of_both_learning_rate_rules(tmp_path):
+    settings = {
+        ("pposgd", "default", "Swimmer-v5"): _setting([95, 100, 105], "pposgd", env="Swimmer-v5"),
+        ("ppokfac", "default", "Swimmer-v5"): _setting([45, 50, 55], env="Swimmer-v5"),
+        ("ppokfac", "linear_lr", "Swimmer-v5"): _setting([95, 100, 105], "ppokfac", "linear_lr", "Swimmer-v5"),
+    }
+    page = _page(tmp_path, settings)
+    assert "PPOSGD against PPOKFAC (adapted): PPOSGD > PPOKFAC; against PPOKFAC (linear): PPOSGD ≈ PPOKFAC (tie)." in page
+    assert _verdict(page, "5. Swimmer").startswith("**Verdict: partly reproduced.** PPOSGD is ahead in 1 of 2")
