@@ -626,10 +626,42 @@ def _discussion(
             "  samples, the larger policy change per batch can be what puts PPOSGD ahead where it is ahead; the",
             "  report does not give its PPOSGD's KL.",
         )
+    _more_steps(r, steps)
     r.out(
         f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting; the bootstrap rule separates only large differences, and",
         "  a tie here is no evidence of equality.",
         "",
+    )
+
+
+def _more_steps(r: Report, steps: dict[tuple[str, str, str], dict[str, float]]) -> None:
+    """Question 3's runs, read for the step size: 8 epochs against 2 at the KL per update the rule holds."""
+    parts, outcomes = [], []
+    for e in ("Hopper-v5", "HalfCheetah-v5"):
+        two, eight, sgd = r.get("ppokfac", e), r.get("ppokfac", e, "n_epochs_8"), r.get("pposgd", e)
+        a, b = steps.get(("ppokfac", "default", e)), steps.get(("ppokfac", "n_epochs_8", e))
+        result = compare(eight, two, r.rng)
+        if result == "unmeasured" or a is None or b is None or sgd is None:
+            continue
+        outcomes.append(result)
+        parts.append(
+            f"{e}: η {a['lr']:.2g} → {b['lr']:.2g}, KL per update {a['kl'] / DELTA:.2f} δ → {b['kl'] / DELTA:.2f} δ, "
+            f"final return {np.mean(two.finals):.0f} → {np.mean(eight.finals):.0f} "
+            f"({comparison_words(result, '8', '2')}; PPOSGD {np.mean(sgd.finals):.0f})"
+        )
+    if not parts:
+        return
+    if "better" in outcomes:
+        reading = (
+            "  At the same policy change per batch, the update is better taken in more, smaller steps, each with a fresh",
+            "  gradient and curvature: how far an update goes is not the whole difference.",
+        )
+    else:
+        reading = ("  More, smaller steps at the same policy change per batch do not raise the return here.",)
+    r.out(
+        "- **More, smaller K-FAC steps.** With 8 epochs instead of 2, the rule lowers η and holds the KL per update",
+        "  at δ (question 3's runs; second-half medians): " + "; ".join(parts) + ".",
+        *reading,
     )
 
 

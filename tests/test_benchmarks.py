@@ -248,3 +248,23 @@ def test_the_swimmer_verdict_needs_ppo_sgd_ahead_of_both_learning_rate_rules(tmp
     page = _page(tmp_path, settings)
     assert "PPOSGD against PPOKFAC (adapted): PPOSGD > PPOKFAC; against PPOKFAC (linear): PPOSGD ≈ PPOKFAC (tie)." in page
     assert _verdict(page, "5. Swimmer").startswith("**Verdict: partly reproduced.** PPOSGD is ahead in 1 of 2")
+
+
+@pytest.mark.parametrize("eight, words", [(1500, "(8 > 2; PPOSGD 2000)"), (1000, "(8 ≈ 2 (tie); PPOSGD 2000)")])
+def test_more_epochs_are_read_at_the_kl_per_update_the_rule_holds(tmp_path, eight, words):
+    settings = {
+        ("ppokfac", "default", "Hopper-v5"): _setting([990, 1000, 1010]),
+        ("ppokfac", "n_epochs_8", "Hopper-v5"): _setting([eight - 10, eight, eight + 10], "ppokfac", "n_epochs_8"),
+        ("pposgd", "default", "Hopper-v5"): _setting([1990, 2000, 2010], "pposgd"),
+    }
+    for (_, variant, _), s in settings.items():
+        for c in s.curves:
+            n = len(c.timesteps)
+            c.kl, c.trust_scale = np.full(n, report.DELTA), np.ones(n)
+            c.learning_rate = np.full(n, 0.001 if variant == "n_epochs_8" else 0.004)
+    page = _page(tmp_path, settings)
+    bullet = page[page.index("- **More, smaller K-FAC steps.**") :].split("- **Seeds.**")[0]
+    assert "Hopper-v5: η 0.004 → 0.001, KL per update 1.00 δ → 1.00 δ, final return 1000 → " in bullet
+    assert words in bullet
+    assert ("is not the whole difference" in bullet) == (eight > 1000)
+    assert ("do not raise the return" in bullet) == (eight == 1000)
