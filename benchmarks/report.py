@@ -654,7 +654,8 @@ def _more_steps(r: Report, steps: dict[tuple[str, str, str], dict[str, float]]) 
     if "better" in outcomes:
         reading = (
             "  At the same policy change per batch, the update is better taken in more, smaller steps, each with a fresh",
-            "  gradient and curvature: how far an update goes is not the whole difference.",
+            "  gradient and curvature, and with 8 critic steps instead of 2 (the critic shares the step): how far an",
+            "  update goes is not the whole difference.",
         )
     else:
         reading = ("  More, smaller steps at the same policy change per batch do not raise the return here.",)
