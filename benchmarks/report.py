@@ -292,9 +292,11 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "- **Curves:** the mean over seeds, with a 95% bootstrap band over seeds (each seed's curve interpolated on",
         "  a common grid).",
         f"- **Verdict rule:** two settings differ when the 95% bootstrap CI ({BOOTSTRAP} resamples of the seeds)",
-        "  of the difference of their mean final returns excludes 0; otherwise they tie. With 3 seeds this only",
-        "  separates large differences. A claim is marked reproduced or not only when every setting in it has",
-        f"  at least {MIN_SEEDS} finished seeds; with 5 or more, the tables add the IQM and its 95% CI (rliable).",
+        "  of the difference of their mean final returns excludes 0; otherwise they tie. With 3 seeds a bootstrap",
+        "  interval cannot reach beyond the seeds' own range, so two settings differ as soon as their seeds",
+        "  hardly overlap: weak evidence at that size (the per-seed numbers are beside each verdict). A claim is",
+        f"  marked reproduced or not only when every setting in it has at least {MIN_SEEDS} finished seeds;",
+        "  with 5 or more, the tables add the IQM and its 95% CI (rliable).",
         "- **Regenerate this page:** `python benchmarks/report.py`.",
         "",
     )
@@ -628,8 +630,9 @@ def _discussion(
         )
     _more_steps(r, steps)
     r.out(
-        f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting; the bootstrap rule separates only large differences, and",
-        "  a tie here is no evidence of equality.",
+        f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting. A tie here is no evidence of equality, and a difference",
+        "  that rests on one seed standing apart is weak evidence: the per-seed",
+        "  numbers are in every table.",
         "",
     )
 
