@@ -429,10 +429,8 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     else:
         helped = sum(x == "better" for _, results in rows for x in results.values())
         acktr = sum(all(results[m, 1] in ("worse", "tie") for m in EPOCHS[1:]) for _, results in rows)
-        if helped == 0 and acktr == len(rows):
-            outcome = "reproduced"
-        else:
-            outcome = "partly reproduced" if helped == 0 or acktr else "not reproduced"
+        # every "m vs 1" is among the pairs, so no help at all already means one epoch is never beaten
+        outcome = "reproduced" if helped == 0 else "partly reproduced" if acktr else "not reproduced"
         r.verdict(
             outcome,
             f"More epochs beat fewer in {helped} of {len(rows) * len(pairs)} comparisons; no other number of epochs "
