@@ -500,19 +500,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     )
     _claim_verdict(r, results, "better", "PPOSGD is ahead")
 
-    # Humanoid
-    r.section("Humanoid")
-    humanoid = [r.get("ppokfac", "Humanoid-v5"), r.get("pposgd", "Humanoid-v5")]
-    r.out(
-        "The report trains Humanoid (256, 256) for 10M steps and finds PPOKFAC ahead only after about 4M. What was",
-        "run here is in the table (the sweep's `humanoid` group: 2M steps, one seed each; 10M steps do not fit this",
-        "machine's budget).",
-        "",
-    )
-    r.reproduce("humanoid")
-    r.figure("humanoid", [("Humanoid-v5", humanoid)])
-    r.table(humanoid)
-    r.verdict("not measurable here", "10M steps with several seeds do not fit; fewer than 3 seeds give no verdict.")
+    _humanoid(r)
 
     steps = {key: row for key, setting in r.settings.items() if (row := step_size_row(setting)) is not None}
     kl_ratio = _step_size_section(r, envs, steps)
@@ -521,6 +509,42 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     at = r.first_section or 0
     r.lines[at:at] = r.summary()
     out.write_text("\n".join(r.lines).rstrip() + "\n")
+
+
+def _humanoid(r: Report) -> None:
+    """What was run on Humanoid, and what the report's 10M steps with 3 seeds would cost at the same pace."""
+    r.section("Humanoid")
+    humanoid = [r.get("ppokfac", "Humanoid-v5"), r.get("pposgd", "Humanoid-v5")]
+    r.out(
+        "The report trains Humanoid (256, 256) for 10M steps: PPOKFAC starts behind and passes PPOSGD only at about",
+        "4M. What was run here: the sweep's `humanoid` group, 2M steps and one seed of each.",
+        "",
+    )
+    r.reproduce("humanoid")
+    r.figure("humanoid", [("Humanoid-v5", humanoid)])
+    r.table(humanoid)
+    present = [s for s in humanoid if s is not None]
+    # the wall time of these runs (one core each, the machine's other core busy with the other run) at 10M steps
+    hours = {s.label: np.mean([x["wall_time"] / x["timesteps"] for x in s.summaries]) * 1e7 / 3600 for s in present}
+    if len(hours) == 2:
+        total = 3 * sum(hours.values())
+        r.out(
+            "At the pace of these runs, 10M steps take "
+            + " and ".join(f"{h:.1f} h ({label})" for label, h in hours.items())
+            + f" per seed: the report's length with 3 seeds of each is about {total:.0f} h of runs, {total / 2:.0f} h",
+            f"with two at a time as here. Final returns at {present[0].n_timesteps / 1e6:g}M: "
+            + ", ".join(f"{s.label} {np.mean(s.finals):.0f}" for s in present)
+            + (" (in the report PPOKFAC is still behind at this point)." if present[0].n_timesteps < 4_000_000 else "."),
+            "",
+        )
+        seeds = min(s.n for s in present)
+        evidence = (
+            f"{present[0].n_timesteps / 1e6:g}M steps, {seeds} seed{'s' if seeds > 1 else ''} each (10M steps with 3 seeds: "
+            f"about {total / 2:.0f} h of this machine); the report's claim is about 4M steps and more."
+        )
+    else:
+        evidence = f"10M steps with several seeds do not fit; fewer than {MIN_SEEDS} seeds give no verdict."
+    r.verdict("not measurable here", evidence)
 
 
 def _step_size_figure(r: Report, envs: list[str]) -> None:

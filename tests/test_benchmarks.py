@@ -268,3 +268,25 @@ def test_more_epochs_are_read_at_the_kl_per_update_the_rule_holds(tmp_path, eigh
     assert words in bullet
     assert ("is not the whole difference" in bullet) == (eight > 1000)
     assert ("do not raise the return" in bullet) == (eight == 1000)
+
+
+def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_would_take(tmp_path):
+    settings = {
+        ("ppokfac", "default", "Humanoid-v5"): _setting([600], env="Humanoid-v5"),
+        ("pposgd", "default", "Humanoid-v5"): _setting([700], "pposgd", env="Humanoid-v5"),
+    }
+    for (algo, _, _), s in settings.items():
+        s.n_timesteps = 2_000_000
+        s.summaries = [{"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 976}]
+        s.summaries[0] |= {"wall_time": 3600.0 if algo == "ppokfac" else 6000.0, "timesteps": 2_000_000}
+    out = tmp_path / "results.md"
+    report.write_report(settings, out)
+    page = out.read_text()
+    # 10M steps: 5 h and 8.3 h per seed; 3 seeds of each: 40 h of runs, 20 h two at a time
+    assert "10M steps take 5.0 h (PPOKFAC) and 8.3 h (PPOSGD) per seed" in page
+    assert "about 40 h of runs, 20 h" in page
+    assert "Final returns at 2M: PPOKFAC 600, PPOSGD 700 (in the report PPOKFAC is still behind at this point)." in page
+    assert _verdict(page, "Humanoid") == (
+        "**Verdict: not measurable here.** 2M steps, 1 seed each (10M steps with 3 seeds: about 20 h of this machine); "
+        "the report's claim is about 4M steps and more."
+    )
