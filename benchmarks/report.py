@@ -2,8 +2,8 @@
 
 For each of the report's claims: the numbers (final returns: mean of the last 100 training episodes at the
 end of the run, over seeds), the plot (mean over seeds with a 95% bootstrap band), and a verdict computed by
-one rule, stated in the page: two settings differ when the 95% bootstrap confidence interval of the
-difference of their mean final returns excludes 0, and tie otherwise. A claim is marked reproduced or not
+one rule, stated in the page: two settings differ when Welch's 95% t confidence interval of the difference
+of their mean final returns excludes 0, and tie otherwise. A claim is marked reproduced or not
 reproduced only when every setting it involves has at least 3 finished seeds; otherwise it is "not measured
 yet", with what is there. With 5 seeds or more the tables add the IQM and its 95% CI (rliable).
 
@@ -27,6 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -124,24 +125,34 @@ def load(results: Path) -> dict[tuple[str, str, str], Setting]:
 # ------------------------------------------------------------------------------------------------------ statistics
 
 
-def bootstrap_mean_ci(values: list[float] | np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+def mean_ci(values: list[float] | np.ndarray) -> tuple[float, float]:
+    """The 95% Student t interval of the mean over seeds."""
     values = np.asarray(values, dtype=float)
-    means = rng.choice(values, size=(BOOTSTRAP, len(values)), replace=True).mean(axis=1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+    if values.std() == 0:
+        return float(values[0]), float(values[0])
+    low, high = stats.ttest_1samp(values, 0.0).confidence_interval(0.95)
+    return float(low), float(high)
 
 
-def difference_ci(a: list[float], b: list[float], rng: np.random.Generator) -> tuple[float, float, float]:
-    """Mean of a − mean of b, and the 95% bootstrap CI of that difference (seeds resampled within each)."""
-    a_, b_ = np.asarray(a), np.asarray(b)
-    diffs = rng.choice(a_, (BOOTSTRAP, len(a_))).mean(1) - rng.choice(b_, (BOOTSTRAP, len(b_))).mean(1)
-    return float(a_.mean() - b_.mean()), float(np.percentile(diffs, 2.5)), float(np.percentile(diffs, 97.5))
+def difference_ci(a: list[float], b: list[float]) -> tuple[float, float, float]:
+    """Mean of a − mean of b, and Welch's 95% t interval of that difference (unequal variances).
+
+    Not a bootstrap: with 3 seeds a percentile bootstrap cannot reach past the seeds' own range and covers far
+    less than 95%, so one seed standing apart could make two settings "differ".
+    """
+    a_, b_ = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    difference = float(a_.mean() - b_.mean())
+    if a_.std() == 0 and b_.std() == 0:  # no spread at all: Welch's degrees of freedom are undefined
+        return difference, difference, difference
+    low, high = stats.ttest_ind(a_, b_, equal_var=False).confidence_interval(0.95)
+    return difference, float(low), float(high)
 
 
-def compare(a: Setting | None, b: Setting | None, rng: np.random.Generator) -> str:
+def compare(a: Setting | None, b: Setting | None) -> str:
     """'better', 'worse', 'tie' (a against b), or 'unmeasured' below MIN_SEEDS."""
     if a is None or b is None or a.n < MIN_SEEDS or b.n < MIN_SEEDS:
         return "unmeasured"
-    _, low, high = difference_ci(a.finals, b.finals, rng)
+    _, low, high = difference_ci(a.finals, b.finals)
     return "better" if low > 0 else "worse" if high < 0 else "tie"
 
 
@@ -232,7 +243,7 @@ class Report:
             "|---|---|---|---|---|" + ("---|" if with_iqm else ""),
         )
         for s in present:
-            ci = " [{:.1f}, {:.1f}]".format(*bootstrap_mean_ci(s.finals, self.rng)) if s.n > 1 else ""
+            ci = " [{:.1f}, {:.1f}]".format(*mean_ci(s.finals)) if s.n > 1 else ""
             seeds = " / ".join(f"{v:.0f}" if abs(v) >= 100 else f"{v:.2f}" for v in s.finals)
             row = f"| {s.env} | {s.label} | {s.n} | {np.mean(s.finals):.1f}{ci} | {seeds} |"
             self.out(row + (f" {iqm_ci(s.finals)} |" if with_iqm else ""))
@@ -290,13 +301,14 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "- **Return** is the report's measure: the mean return of the last 100 training episodes (raw rewards, from",
         "  the Monitor under VecNormalize). The final return is that at the end of the run (1M steps).",
         "- **Curves:** the mean over seeds, with a 95% bootstrap band over seeds (each seed's curve interpolated on",
-        "  a common grid).",
-        f"- **Verdict rule:** two settings differ when the 95% bootstrap CI ({BOOTSTRAP} resamples of the seeds)",
-        "  of the difference of their mean final returns excludes 0; otherwise they tie. With 3 seeds a bootstrap",
-        "  interval cannot reach beyond the seeds' own range, so two settings differ as soon as their seeds",
-        "  hardly overlap: weak evidence at that size (the per-seed numbers are beside each verdict). A claim is",
-        f"  marked reproduced or not only when every setting in it has at least {MIN_SEEDS} finished seeds;",
-        "  with 5 or more, the tables add the IQM and its 95% CI (rliable).",
+        "  a common grid). At 3 seeds the band is narrower than the t intervals below: a picture, not the test.",
+        "- **Final returns** in the tables: the mean over seeds with its 95% Student t interval.",
+        "- **Verdict rule:** two settings differ when Welch's 95% t interval of the difference of their mean final",
+        "  returns (unequal variances) excludes 0; otherwise they tie. Not a bootstrap: with 3 seeds a percentile",
+        "  bootstrap cannot reach past the seeds' own range and covers far less than 95%, so one seed standing",
+        "  apart could make two settings differ. At 3 seeds only clear differences separate, and a tie is no",
+        f"  evidence of equality. A claim is marked reproduced or not only when every setting in it has at least {MIN_SEEDS}",
+        "  finished seeds; with 5 or more, the tables add the IQM and its 95% CI (rliable's bootstrap).",
         "- **Regenerate this page:** `python benchmarks/report.py`.",
         "",
     )
@@ -312,7 +324,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.figure("sample_complexity", [(e, [r.get(a, e) for a in ("ppokfac", "pposgd", "acktr")]) for e in envs])
     r.table([r.get(a, e) for e in envs for a in ("ppokfac", "pposgd", "acktr")])
     expected = SAMPLE_COMPLEXITY_CLAIM
-    outcomes = {e: compare(r.get("ppokfac", e), r.get("pposgd", e), r.rng) for e in envs}
+    outcomes = {e: compare(r.get("ppokfac", e), r.get("pposgd", e)) for e in envs}
     r.out("| env | the report | measured here (final return) | agrees |", "|---|---|---|---|")
     for e in envs:
         agrees = "—" if outcomes[e] == "unmeasured" else "yes" if outcomes[e] == expected[e] else "no"
@@ -375,14 +387,14 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         # at the number of updates the 4096 runs end with (1M / 4096), the 1024 runs' return
         k = min(c.iterations[-1] for c in large.curves)
         at_k = [float(np.interp(k, c.iterations, c.mean_return)) for c in small.curves]
-        result = compare(large, _at(small, at_k), r.rng)
+        result = compare(large, _at(small, at_k))
         per_update.append(
             (e, result, f"after {k:.0f} updates: batch 4096 {np.mean(large.finals):.1f}, batch 1024 {np.mean(at_k):.1f}")
         )
         per_timestep.append(
             (
                 e,
-                compare(small, large, r.rng),
+                compare(small, large),
                 f"at the end: batch 1024 {np.mean(small.finals):.1f}, batch 4096 {np.mean(large.finals):.1f}",
             )
         )
@@ -419,7 +431,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     rows = []
     for e in batch_envs:
         by_epochs = dict(zip(EPOCHS, epoch_settings(e)))
-        rows.append((e, {(m, f): compare(by_epochs[m], by_epochs[f], r.rng) for m, f in pairs}))
+        rows.append((e, {(m, f): compare(by_epochs[m], by_epochs[f]) for m, f in pairs}))
     r.out("| env | " + " | ".join(f"{m} vs {f}" for m, f in pairs) + " |", "|---|" + "---|" * len(pairs))
     for e, results in rows:
         r.out(f"| {e} | " + " | ".join(comparison_words(results[m, f], str(m), str(f)) for m, f in pairs) + " |")
@@ -492,7 +504,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.reproduce("sample_complexity", "swimmer_linear_lr")
     r.figure("swimmer", [("Swimmer-v5", swimmer)])
     r.table(swimmer)
-    results = [compare(swimmer[2], swimmer[0], r.rng), compare(swimmer[2], swimmer[1], r.rng)]
+    results = [compare(swimmer[2], swimmer[0]), compare(swimmer[2], swimmer[1])]
     r.out(
         f"PPOSGD against PPOKFAC (adapted): {comparison_words(results[0], 'PPOSGD', 'PPOKFAC')}; against PPOKFAC "
         f"(linear): {comparison_words(results[1], 'PPOSGD', 'PPOKFAC')}.",
@@ -603,8 +615,8 @@ def _wider_trust_region(r: Report) -> None:
     r.figure("trust_region_radius", [(env, [default, wide, sgd])])
     r.table([default, wide, sgd])
     r.out(
-        f"δ 0.01 against δ {DELTA}: {comparison_words(compare(wide, default, r.rng), '0.01', str(DELTA))}; "
-        f"against PPOSGD: {comparison_words(compare(wide, sgd, r.rng), 'PPOKFAC δ 0.01', 'PPOSGD')}.",
+        f"δ 0.01 against δ {DELTA}: {comparison_words(compare(wide, default), '0.01', str(DELTA))}; "
+        f"against PPOSGD: {comparison_words(compare(wide, sgd), 'PPOKFAC δ 0.01', 'PPOSGD')}.",
         "",
     )
 
@@ -652,9 +664,9 @@ def _discussion(
         )
     _more_steps(r, steps)
     r.out(
-        f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting. A tie here is no evidence of equality, and a difference",
-        "  that rests on one seed standing apart is weak evidence: the per-seed",
-        "  numbers are in every table.",
+        f"- **Seeds.** {MIN_SEEDS}–5 seeds per setting. A tie here is no evidence of equality: at 3 seeds Welch's",
+        "  interval separates only differences that are large against the seeds' spread. The per-seed numbers",
+        "  are in every table.",
         "",
     )
 
@@ -665,7 +677,7 @@ def _more_steps(r: Report, steps: dict[tuple[str, str, str], dict[str, float]]) 
     for e in ("Hopper-v5", "HalfCheetah-v5"):
         two, eight, sgd = r.get("ppokfac", e), r.get("ppokfac", e, "n_epochs_8"), r.get("pposgd", e)
         a, b = steps.get(("ppokfac", "default", e)), steps.get(("ppokfac", "n_epochs_8", e))
-        result = compare(eight, two, r.rng)
+        result = compare(eight, two)
         if result == "unmeasured" or a is None or b is None or sgd is None:
             continue
         outcomes.append(result)
@@ -683,7 +695,10 @@ def _more_steps(r: Report, steps: dict[tuple[str, str, str], dict[str, float]]) 
             "  update goes is not the whole difference.",
         )
     else:
-        reading = ("  More, smaller steps at the same policy change per batch do not raise the return here.",)
+        reading = (
+            "  At the same policy change per batch, more, smaller steps are not clearly better here (a tie: at these",
+            "  seeds no evidence either way).",
+        )
     r.out(
         "- **More, smaller K-FAC steps.** With 8 epochs instead of 2, the rule lowers η and holds the KL per update",
         "  at δ (question 3's runs; second-half medians): " + "; ".join(parts) + ".",

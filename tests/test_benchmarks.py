@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats as scipy_stats
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
@@ -105,15 +106,32 @@ def _setting(finals, algo="ppokfac", variant="default", env="Hopper-v5", n_steps
 
 
 def test_the_verdict_rule():
-    rng = np.random.default_rng(0)
-    assert report.compare(_setting([1000, 1010, 990]), _setting([500, 510, 490]), rng) == "better"
-    assert report.compare(_setting([500, 510, 490]), _setting([1000, 1010, 990]), rng) == "worse"
-    assert report.compare(_setting([500, 1500, 1000]), _setting([900, 1100, 1000]), rng) == "tie"
+    assert report.compare(_setting([1000, 1010, 990]), _setting([500, 510, 490])) == "better"
+    assert report.compare(_setting([500, 510, 490]), _setting([1000, 1010, 990])) == "worse"
+    assert report.compare(_setting([500, 1500, 1000]), _setting([900, 1100, 1000])) == "tie"
     # fewer than 3 seeds: no verdict either way
-    assert report.compare(_setting([1000, 1010]), _setting([500, 510, 490]), rng) == "unmeasured"
-    assert report.compare(None, _setting([500, 510, 490]), rng) == "unmeasured"
-    difference, low, high = report.difference_ci([3.0, 3.0, 3.0], [1.0, 1.0, 1.0], rng)
-    assert (difference, low, high) == (2.0, 2.0, 2.0)
+    assert report.compare(_setting([1000, 1010]), _setting([500, 510, 490])) == "unmeasured"
+    assert report.compare(None, _setting([500, 510, 490])) == "unmeasured"
+    assert report.difference_ci([3.0, 3.0, 3.0], [1.0, 1.0, 1.0]) == (2.0, 2.0, 2.0)
+
+
+def test_the_verdict_interval_is_welch_s_t_interval():
+    """Against the textbook formula: Welch–Satterthwaite degrees of freedom and the t quantile from scipy."""
+    a, b = np.array([3157.0, 1179.0, 1257.0]), np.array([1170.0, 1115.0, 1203.0])
+    va, vb = a.var(ddof=1) / 3, b.var(ddof=1) / 3
+    df = (va + vb) ** 2 / (va**2 / 2 + vb**2 / 2)
+    half = scipy_stats.t.ppf(0.975, df) * np.sqrt(va + vb)
+    difference, low, high = report.difference_ci(list(a), list(b))
+    assert difference == pytest.approx(a.mean() - b.mean())
+    assert (low, high) == pytest.approx((difference - half, difference + half))
+    # HalfCheetah's 8 against 4 epochs: one seed (3157) standing apart makes no difference here, where a
+    # percentile bootstrap's interval excluded 0
+    assert low < 0 < high
+    assert report.compare(_setting(list(a)), _setting(list(b))) == "tie"
+    # the table's interval of a mean: Student t with n − 1 degrees of freedom
+    values = np.array([1392.0, 2050.0, 2201.0])
+    half = scipy_stats.t.ppf(0.975, 2) * values.std(ddof=1) / np.sqrt(3)
+    assert report.mean_ci(values) == pytest.approx((values.mean() - half, values.mean() + half))
 
 
 def test_the_band_is_the_mean_over_seeds_and_lies_within_the_seeds():
@@ -267,7 +285,7 @@ def test_more_epochs_are_read_at_the_kl_per_update_the_rule_holds(tmp_path, eigh
     assert "Hopper-v5: η 0.004 → 0.001, KL per update 1.00 δ → 1.00 δ, final return 1000 → " in bullet
     assert words in bullet
     assert ("is not the whole difference" in bullet) == (eight > 1000)
-    assert ("do not raise the return" in bullet) == (eight == 1000)
+    assert ("are not clearly better here" in bullet) == (eight == 1000)
 
 
 def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_would_take(tmp_path):
