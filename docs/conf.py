@@ -17,7 +17,7 @@ extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.viewcode", "sphin
 myst_enable_extensions = ["dollarmath", "amsmath"]
 myst_heading_anchors = 2  # results.md links its summary to its sections
 source_suffix = {".md": "markdown"}
-exclude_patterns = ["_build"]
+exclude_patterns = ["_build", "results/*.md"]  # tables that report.py writes for the pages to include
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 

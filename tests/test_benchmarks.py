@@ -167,6 +167,9 @@ def test_the_page_states_each_verdict(tmp_path):
     # no epochs or batch-size runs: never a verdict on them
     assert page.count("**Verdict: not measured yet.**") == 3
     assert (tmp_path / "results" / "sample_complexity.png").is_file()
+    # the algorithm pages include question 1's final returns; there was no ACKTR run
+    table = (tmp_path / "results" / "final_returns.md").read_text()
+    assert "| Hopper-v5 | 1000.0 (3 seeds) | 500.0 (3 seeds) | — |" in table
 
 
 def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
