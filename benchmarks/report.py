@@ -410,7 +410,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "(the right-hand columns), which follows from their taking more updates for the same samples.",
         "",
     )
-    _claim_verdict(r, [res for _, res, _ in per_update], "better", "per update, the larger batch is ahead")
+    _claim_verdict(r, [res for _, res, _ in per_update], "better", "Per update, the larger batch is ahead")
 
     # 3. epochs
     r.section("3. Epochs")
@@ -813,8 +813,14 @@ def _claim_verdict(r: Report, results: list[str], expected: str, what: str) -> N
         r.verdict("not measured yet", f"Fewer than {MIN_SEEDS} finished seeds for some setting.")
         return
     agree = sum(x == expected for x in results)
+    ties = sum(x == "tie" for x in results)
+    opposite = len(results) - agree - ties
     outcome = "reproduced" if agree == len(results) else "not reproduced" if agree == 0 else "partly reproduced"
-    r.verdict(outcome, f"{what} in {agree} of {len(results)} comparisons.")
+    rest = [f"{ties} tie{'s' if ties > 1 else ''}"] if ties else []
+    rest += [f"{opposite} the other way"] if opposite else []
+    # a tie at 3 seeds is no evidence against the claim either, which "not reproduced" alone would hide
+    detail = f" ({', '.join(rest)}{'; a tie at these seeds is no evidence either way' if ties else ''})" if rest else ""
+    r.verdict(outcome, f"{what} in {agree} of {len(results)} comparisons{detail}.")
 
 
 def _time_figure(r: Report, settings: list[Setting]) -> None:

@@ -232,7 +232,7 @@ def test_the_batch_size_verdict_compares_at_the_same_number_of_updates(tmp_path)
     page = _page(tmp_path, settings)
     assert "| Hopper-v5 | 4096 > 1024 | after 244 updates: batch 4096 1000.0, batch 1024 250.0 | 1024 ≈ 4096 (tie) |" in page
     verdict = _verdict(page, "2. Batch size")
-    assert verdict.startswith("**Verdict: reproduced.** per update, the larger batch is ahead in 2 of 2")
+    assert verdict.startswith("**Verdict: reproduced.** Per update, the larger batch is ahead in 2 of 2 comparisons.")
 
 
 @pytest.mark.parametrize(
@@ -260,15 +260,27 @@ def test_the_epochs_verdict_compares_every_pair(tmp_path, finals, verdict):
         assert "More epochs beat fewer in 4 of 12 comparisons; no other number of epochs beats one epoch" in page
 
 
-def test_the_swimmer_verdict_needs_ppo_sgd_ahead_of_both_learning_rate_rules(tmp_path):
+@pytest.mark.parametrize(
+    "adapted, words, verdict",
+    [
+        ([45, 50, 55], "PPOSGD > PPOKFAC", "partly reproduced.** PPOSGD is ahead in 1 of 2 comparisons (1 tie; a tie"),
+        # PPOSGD behind the adapted rate and tied with the linear one: ties are told apart from contrary results
+        (
+            [195, 200, 205],
+            "PPOSGD < PPOKFAC",
+            "not reproduced.** PPOSGD is ahead in 0 of 2 comparisons (1 tie, 1 the other way;",
+        ),
+    ],
+)
+def test_the_swimmer_verdict_needs_ppo_sgd_ahead_of_both_learning_rate_rules(tmp_path, adapted, words, verdict):
     settings = {
         ("pposgd", "default", "Swimmer-v5"): _setting([95, 100, 105], "pposgd", env="Swimmer-v5"),
-        ("ppokfac", "default", "Swimmer-v5"): _setting([45, 50, 55], env="Swimmer-v5"),
+        ("ppokfac", "default", "Swimmer-v5"): _setting(adapted, env="Swimmer-v5"),
         ("ppokfac", "linear_lr", "Swimmer-v5"): _setting([95, 100, 105], "ppokfac", "linear_lr", "Swimmer-v5"),
     }
     page = _page(tmp_path, settings)
-    assert "PPOSGD against PPOKFAC (adapted): PPOSGD > PPOKFAC; against PPOKFAC (linear): PPOSGD ≈ PPOKFAC (tie)." in page
-    assert _verdict(page, "5. Swimmer").startswith("**Verdict: partly reproduced.** PPOSGD is ahead in 1 of 2")
+    assert f"PPOSGD against PPOKFAC (adapted): {words}; against PPOKFAC (linear): PPOSGD ≈ PPOKFAC (tie)." in page
+    assert _verdict(page, "5. Swimmer").startswith(f"**Verdict: {verdict}")
 
 
 @pytest.mark.parametrize("eight, words", [(1500, "(8 > 2; PPOSGD 2000)"), (1000, "(8 ≈ 2 (tie); PPOSGD 2000)")])
