@@ -378,6 +378,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     r.figure("batch_size_updates", [(e, [r.get("ppokfac", e, v) for v in variants]) for e in batch_envs], "iterations")
     r.table([r.get("ppokfac", e, v) for e in batch_envs for v in variants])
     per_update, per_timestep = [], []
+    leads = 0  # environments where the larger batch's mean is ahead per update, whether or not it separates
     for e in batch_envs:
         small, large = r.get("ppokfac", e, "n_steps_1024"), r.get("ppokfac", e, "n_steps_4096")
         if small is None or large is None or min(small.n, large.n) < MIN_SEEDS:
@@ -388,6 +389,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         k = min(c.iterations[-1] for c in large.curves)
         at_k = [float(np.interp(k, c.iterations, c.mean_return)) for c in small.curves]
         result = compare(large, _at(small, at_k))
+        leads += bool(np.mean(large.finals) > np.mean(at_k))
         per_update.append(
             (e, result, f"after {k:.0f} updates: batch 4096 {np.mean(large.finals):.1f}, batch 1024 {np.mean(at_k):.1f}")
         )
@@ -410,6 +412,12 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
         "(the right-hand columns), which follows from their taking more updates for the same samples.",
         "",
     )
+    if all(res != "unmeasured" for _, res, _ in per_update):
+        r.out(
+            f"In the mean over seeds, the larger batch is ahead at the same number of updates on {leads} of"
+            f" {len(batch_envs)} environments (the plot against updates); the verdict asks whether that separates.",
+            "",
+        )
     _claim_verdict(r, [res for _, res, _ in per_update], "better", "Per update, the larger batch is ahead")
 
     # 3. epochs

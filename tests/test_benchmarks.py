@@ -231,6 +231,7 @@ def test_the_batch_size_verdict_compares_at_the_same_number_of_updates(tmp_path)
             settings["ppokfac", f"n_steps_{n}", env] = _setting([990, 1000, 1010], "ppokfac", f"n_steps_{n}", env, n)
     page = _page(tmp_path, settings)
     assert "| Hopper-v5 | 4096 > 1024 | after 244 updates: batch 4096 1000.0, batch 1024 250.0 | 1024 ≈ 4096 (tie) |" in page
+    assert "the larger batch is ahead at the same number of updates on 2 of 2 environments" in page
     verdict = _verdict(page, "2. Batch size")
     assert verdict.startswith("**Verdict: reproduced.** Per update, the larger batch is ahead in 2 of 2 comparisons.")
 
