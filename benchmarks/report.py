@@ -13,6 +13,7 @@ yet", with what is there. With 5 seeds or more the tables add the IQM and its 95
 from __future__ import annotations
 
 import argparse
+import ast
 import csv
 import itertools
 import json
@@ -525,7 +526,7 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
 
     steps = {key: row for key, setting in r.settings.items() if (row := step_size_row(setting)) is not None}
     kl_ratio = _step_size_section(r, envs, steps)
-    _wider_trust_region(r)
+    _wider_trust_region(r, steps)
     _discussion(r, outcomes, kl_ratio, steps)
     at = r.first_section or 0
     r.lines[at:at] = r.summary()
@@ -632,7 +633,7 @@ def _step_size_figure(r: Report, envs: list[str]) -> None:
     )
 
 
-def _wider_trust_region(r: Report) -> None:
+def _wider_trust_region(r: Report, steps: dict[tuple[str, str, str], dict[str, float]]) -> None:
     """Not one of the report's claims: PPOKFAC with δ 0.01 on Hopper, against δ 0.002 and PPOSGD."""
     env = "Hopper-v5"
     wide, default, sgd = r.get("ppokfac", env, "delta_0.01"), r.get("ppokfac", env), r.get("pposgd", env)
@@ -650,6 +651,14 @@ def _wider_trust_region(r: Report) -> None:
         f"against PPOSGD: {comparison_words(compare(wide, sgd), 'PPOKFAC δ 0.01', 'PPOSGD')}.",
         "",
     )
+    a, b = steps.get(("ppokfac", "default", env)), steps.get(("ppokfac", "delta_0.01", env))
+    if a is not None and b is not None and wide is not None and default is not None and sgd is not None:
+        r.out(
+            f"The wider radius moves the policy {b['kl'] / a['kl']:.1f} times as far per update (KL {a['kl']:.2g} →"
+            f" {b['kl']:.2g}, second-half medians, the table above) and the mean final return from"
+            f" {np.mean(default.finals):.0f} to {np.mean(wide.finals):.0f}, against PPOSGD's {np.mean(sgd.finals):.0f}.",
+            "",
+        )
 
 
 def _discussion(
@@ -747,18 +756,33 @@ def second_half(setting: Setting, of: str) -> list[np.ndarray]:
     return [h for h in halves if len(h)]
 
 
+def run_delta(setting: Setting) -> float:
+    """The trust-region radius δ the setting's runs adapted η to (the report's where a run has none: PPOSGD)."""
+    deltas = set()
+    for summary in setting.summaries:
+        kwargs = summary.get("hyperparams", {}).get("adaptive_lr_kwargs") or {}
+        if isinstance(kwargs, str):  # rl-zoo3 saves the hyperparameters as strings
+            kwargs = ast.literal_eval(kwargs)
+        deltas.add(float(kwargs.get("delta", DELTA)))
+    if len(deltas) > 1:
+        raise ValueError(f"the seeds of {setting.algo} {setting.variant} on {setting.env} ran with different δ: {deltas}")
+    return deltas.pop() if deltas else DELTA
+
+
 def step_size_row(setting: Setting) -> dict[str, float] | None:
     """Second-half statistics of the step size, each seed's first, then the mean over seeds."""
     kls = second_half(setting, "kl")
     if not kls:
         return None
     lrs, scales = second_half(setting, "learning_rate"), second_half(setting, "trust_scale")
+    delta = run_delta(setting)
     return {
         "seeds": len(kls),
+        "delta": delta,
         "lr": float(np.mean([np.median(x) for x in lrs])) if lrs else math.nan,
         "kl": float(np.mean([np.median(x) for x in kls])),
-        "above": float(np.mean([np.mean(x >= 2 * DELTA) for x in kls])),
-        "below": float(np.mean([np.mean(x <= DELTA / 2) for x in kls])),
+        "above": float(np.mean([np.mean(x >= 2 * delta) for x in kls])),
+        "below": float(np.mean([np.mean(x <= delta / 2) for x in kls])),
         "clipped": float(np.mean([np.mean(x < 1) for x in scales])) if scales else math.nan,
         "clipped_seeds": len(scales),
     }
@@ -774,7 +798,9 @@ def _step_size_section(r: Report, envs: list[str], steps: dict[tuple[str, str, s
         "PPOSGD the harness measures the same thing around `train()` (PPOSGD runs finished before that was added",
         "have no KL and are not counted). Statistics over the second half of each run, each seed's first, then the",
         "mean over seeds; *KL clip binding* is the share of iterations whose last K-FAC step was scaled down by the",
-        "trust region (ν < 1), with the number of seeds that recorded it where fewer did.",
+        "trust region (ν < 1), with the number of seeds that recorded it where fewer did. δ is each setting's own",
+        f"radius: the report's {DELTA} unless the setting names another; PPOSGD, which adapts nothing, is read",
+        f"against {DELTA}.",
         "",
         "| env | setting | seeds | η (median) | KL per update (median) | KL ÷ δ | KL ≥ 2δ | KL ≤ δ/2 | KL clip binding |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -792,8 +818,8 @@ def _step_size_section(r: Report, envs: list[str], steps: dict[tuple[str, str, s
         if row["clipped_seeds"] not in (0, row["seeds"]):
             clipped += f" ({row['clipped_seeds']} seed{'s' if row['clipped_seeds'] > 1 else ''})"
         r.out(
-            f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | {row['kl'] / DELTA:.2f} | "
-            f"{row['above']:.0%} | {row['below']:.0%} | {clipped} |"
+            f"| {env} | {setting.label} | {row['seeds']} | {row['lr']:.2g} | {row['kl']:.2g} | "
+            f"{row['kl'] / row['delta']:.2f} | {row['above']:.0%} | {row['below']:.0%} | {clipped} |"
         )
     r.out("")
     measured = [e for e in envs if any((a, "default", e) in steps for a in ("ppokfac", "acktr"))]

@@ -195,9 +195,21 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
         is None
     )
 
+    # a wider trust region at the same KL: read against its own δ, at its radius
+    wide = _setting([1000, 1010, 990], variant="delta_0.01")
+    for c, kl in zip(wide.curves, (0.01, 0.0105, 0.0095)):
+        c.kl, c.learning_rate, c.trust_scale = np.full(len(c.timesteps), kl), np.full(len(c.timesteps), 0.01), None
+    wide.summaries = [
+        {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488, "wall_time": 600.0}
+        | {"hyperparams": {"adaptive_lr_kwargs": "{'delta': 0.01}"}}
+    ] * 3
+    assert report.run_delta(wide) == 0.01 and report.run_delta(settings["pposgd", "default", "Hopper-v5"]) == delta
+    settings["ppokfac", "delta_0.01", "Hopper-v5"] = wide
     out = tmp_path / "results.md"
     report.write_report(settings, out)
     page = out.read_text()
+    assert "| Hopper-v5 | PPOKFAC, δ 0.01 | 3 | 0.01 | 0.01 | 1.00 | 0% | 0% | — |" in page
+    assert "The wider radius moves the policy 2.5 times as far per update (KL 0.004 → 0.01," in page
     assert "| Hopper-v5 | PPOKFAC | 3 | 0.01 | 0.004 | 2.00 | 100% | 0% | 50% |" in page
     assert "| Hopper-v5 | PPOSGD | 3 | 0.01 | 0.01 | 5.00 | 100% | 0% | — |" in page
     assert "One PPOSGD update moves the policy 2.5 times as far" in page and "(Hopper-v5 2.5)" in page
