@@ -850,11 +850,11 @@ def _claim_verdict(r: Report, results: list[str], expected: str, what: str) -> N
     ties = sum(x == "tie" for x in results)
     opposite = len(results) - agree - ties
     outcome = "reproduced" if agree == len(results) else "not reproduced" if agree == 0 else "partly reproduced"
-    rest = [f"{ties} tie{'s' if ties > 1 else ''}"] if ties else []
-    rest += [f"{opposite} the other way"] if opposite else []
-    # a tie at 3 seeds is no evidence against the claim either, which "not reproduced" alone would hide
-    detail = f" ({', '.join(rest)}{'; a tie at these seeds is no evidence either way' if ties else ''})" if rest else ""
-    r.verdict(outcome, f"{what} in {agree} of {len(results)} comparisons{detail}.")
+    rest = ([f"{ties} tie{'s' if ties > 1 else ''}"] if ties else []) + ([f"{opposite} the other way"] if opposite else [])
+    detail = ", ".join(rest)
+    if ties:  # a tie at 3 seeds is no evidence against the claim either, which "not reproduced" alone would hide
+        detail += "; a tie at these seeds is no evidence either way"
+    r.verdict(outcome, f"{what} in {agree} of {len(results)} comparisons" + (f" ({detail})." if detail else "."))
 
 
 def _time_figure(r: Report, settings: list[Setting]) -> None:

@@ -105,6 +105,12 @@ def _setting(finals, algo="ppokfac", variant="default", env="Hopper-v5", n_steps
     return report.Setting(algo, variant, env, 1_000_000, list(finals), curves, [])
 
 
+def _summaries(n: int, **fields) -> list[dict]:
+    """n runs' summaries with what the report reads of them (fields override the defaults)."""
+    summary = {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488, "wall_time": 600.0}
+    return [summary | fields for _ in range(n)]
+
+
 def test_the_verdict_rule():
     assert report.compare(_setting([1000, 1010, 990]), _setting([500, 510, 490])) == "better"
     assert report.compare(_setting([500, 510, 490]), _setting([1000, 1010, 990])) == "worse"
@@ -150,11 +156,7 @@ def test_the_page_states_each_verdict(tmp_path):
     for env in ("HalfCheetah-v5", "Hopper-v5", "Reacher-v5", "InvertedDoublePendulum-v5", "Swimmer-v5"):
         for algo, level in (("ppokfac", 1000), ("pposgd", 500)):
             s = _setting([level - 10, level, level + 10], algo=algo, env=env)
-            s.summaries = [
-                {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0 if algo == "ppokfac" else 20.0}
-                | {"iterations": 488, "wall_time": 600.0}
-                for _ in range(3)
-            ]
+            s.summaries = _summaries(3, train_time=1.0 if algo == "ppokfac" else 20.0)
             settings[algo, "default", env] = s
     out = tmp_path / "results.md"
     report.write_report(settings, out)
@@ -183,8 +185,7 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
             c.kl = np.where(np.arange(n) < n // 2, 100 * delta, late_kl)  # the first half must not count
             c.learning_rate = np.full(n, 0.01)
             c.trust_scale = np.tile([1.0, 0.5], n)[:n] if algo == "ppokfac" else np.full(n, np.nan)
-        s.summaries = [{"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488}] * 3
-        s.summaries = [x | {"wall_time": 600.0} for x in s.summaries]
+        s.summaries = _summaries(3)
         settings[algo, "default", "Hopper-v5"] = s
     row = report.step_size_row(settings["ppokfac", "default", "Hopper-v5"])
     assert row["kl"] == pytest.approx(2 * delta) and row["above"] == 1.0 and row["below"] == 0.0
@@ -199,10 +200,7 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
     wide = _setting([1000, 1010, 990], variant="delta_0.01")
     for c, kl in zip(wide.curves, (0.01, 0.0105, 0.0095)):
         c.kl, c.learning_rate, c.trust_scale = np.full(len(c.timesteps), kl), np.full(len(c.timesteps), 0.01), None
-    wide.summaries = [
-        {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488, "wall_time": 600.0}
-        | {"hyperparams": {"adaptive_lr_kwargs": "{'delta': 0.01}"}}
-    ] * 3
+    wide.summaries = _summaries(3, hyperparams={"adaptive_lr_kwargs": "{'delta': 0.01}"})
     assert report.run_delta(wide) == 0.01 and report.run_delta(settings["pposgd", "default", "Hopper-v5"]) == delta
     settings["ppokfac", "delta_0.01", "Hopper-v5"] = wide
     out = tmp_path / "results.md"
@@ -220,10 +218,9 @@ def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
 
 
 def _page(tmp_path, settings) -> str:
+    """The page written from these settings; those without summaries get the defaults of _summaries."""
     for s in settings.values():
-        s.summaries = [
-            {"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 488, "wall_time": 600.0}
-        ] * s.n
+        s.summaries = s.summaries or _summaries(s.n)
     out = tmp_path / "results.md"
     report.write_report(settings, out)
     return out.read_text()
@@ -323,11 +320,8 @@ def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_wou
     }
     for (algo, _, _), s in settings.items():
         s.n_timesteps = 2_000_000
-        s.summaries = [{"machine": "host x86_64, 2 cores", "versions": {}, "train_time": 1.0, "iterations": 976}]
-        s.summaries[0] |= {"wall_time": 3600.0 if algo == "ppokfac" else 6000.0, "timesteps": 2_000_000}
-    out = tmp_path / "results.md"
-    report.write_report(settings, out)
-    page = out.read_text()
+        s.summaries = _summaries(1, iterations=976, wall_time=3600.0 if algo == "ppokfac" else 6000.0, timesteps=2_000_000)
+    page = _page(tmp_path, settings)
     # 10M steps: 5 h and 8.3 h per seed; 3 seeds of each: 40 h of runs, 20 h two at a time
     assert "10M steps take 5.0 h (PPOKFAC) and 8.3 h (PPOSGD) per seed" in page
     assert "about 40 h of runs, 20 h" in page
