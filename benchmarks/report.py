@@ -559,15 +559,20 @@ def _humanoid(r: Report) -> None:
     """What was run on Humanoid, and what the report's 10M steps with 3 seeds would cost at the same pace."""
     r.section("Humanoid")
     humanoid = [r.get("ppokfac", "Humanoid-v5"), r.get("pposgd", "Humanoid-v5")]
+    present = [s for s in humanoid if s is not None]
+    ran = (
+        "; ".join(f"{s.label} {s.n_timesteps / 1e6:g}M steps, {s.n} seed{'s' if s.n > 1 else ''}" for s in present)
+        if present
+        else "nothing yet"
+    )
     r.out(
         "The report trains Humanoid (256, 256) for 10M steps: PPOKFAC starts behind and passes PPOSGD only at about",
-        "4M. What was run here: the sweep's `humanoid` group, 2M steps and one seed of each.",
+        f"4M. What was run here, the sweep's `humanoid` group: {ran}.",
         "",
     )
     r.reproduce("humanoid")
     r.figure("humanoid", [("Humanoid-v5", humanoid)])
     r.table(humanoid)
-    present = [s for s in humanoid if s is not None]
     # the wall time of these runs (one core each, the machine's other core busy with the other run) at 10M steps
     hours = {s.label: np.mean([x["wall_time"] / x["timesteps"] for x in s.summaries]) * 1e7 / 3600 for s in present}
     if len(hours) == 2:

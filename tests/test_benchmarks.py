@@ -322,6 +322,9 @@ def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_wou
         s.n_timesteps = 2_000_000
         s.summaries = _summaries(1, iterations=976, wall_time=3600.0 if algo == "ppokfac" else 6000.0, timesteps=2_000_000)
     page = _page(tmp_path, settings)
+    assert "What was run here, the sweep's `humanoid` group: PPOKFAC 2M steps, 1 seed; PPOSGD 2M steps, 1 seed." in (
+        " ".join(page.split())
+    )
     # 10M steps: 5 h and 8.3 h per seed; 3 seeds of each: 40 h of runs, 20 h two at a time
     assert "10M steps take 5.0 h (PPOKFAC) and 8.3 h (PPOSGD) per seed" in page
     assert "about 40 h of runs, 20 h" in page
