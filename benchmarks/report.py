@@ -586,6 +586,24 @@ def _humanoid(r: Report) -> None:
             + (" (in the report PPOKFAC is still behind at this point)." if present[0].n_timesteps < 4_000_000 else "."),
             "",
         )
+        leader, since = lead_since(present[0], present[1])
+        start = max(c.timesteps[0] for s in present for c in s.curves)
+        r.out(
+            f"On these curves {leader.label} leads "
+            + ("all along" if since == start else f"from {since / 1e6:.2f}M steps to the end")
+            + (f" ({present[0].n} seed{'s' if present[0].n > 1 else ''}: no verdict)." if present[0].n < MIN_SEEDS else "."),
+            "",
+        )
+        for setting in present:
+            lr0 = linear_schedule_start(setting)
+            if lr0 is not None and setting.n_timesteps < 10_000_000:
+                # SB3's linear schedule reaches 0 at the end of learn(), so a shorter run decays faster
+                r.out(
+                    f"{setting.label}'s learning rate decays linearly to 0 over each run (`lin_{lr0:g}`), here over",
+                    f"{setting.n_timesteps / 1e6:g}M steps: its mean over the run is {lr0 / 2:.2g}, against "
+                    f"{lr0 * (1 - setting.n_timesteps / 2e7):.2g} over the same steps of the report's 10M schedule.",
+                    "",
+                )
         seeds = min(s.n for s in present)
         evidence = (
             f"{present[0].n_timesteps / 1e6:g}M steps, {seeds} seed{'s' if seeds > 1 else ''} each (10M steps with 3 seeds: "
@@ -759,6 +777,26 @@ def second_half(setting: Setting, of: str) -> list[np.ndarray]:
         values = values[len(values) // 2 :] if values is not None else np.array([])
         halves.append(values[np.isfinite(values)])
     return [h for h in halves if len(h)]
+
+
+def lead_since(a: Setting, b: Setting) -> tuple[Setting, float]:
+    """Which setting's mean curve is ahead at the end, and from which timestep on it stays ahead."""
+    start = max(max(c.timesteps[0] for c in s.curves) for s in (a, b))
+    end = min(min(c.timesteps[-1] for c in s.curves) for s in (a, b))
+    grid = np.linspace(start, end, 500)
+    mean = {id(s): np.mean([np.interp(grid, c.timesteps, c.mean_return) for c in s.curves], axis=0) for s in (a, b)}
+    ahead = mean[id(a)] > mean[id(b)]
+    leader = a if ahead[-1] else b
+    behind = np.flatnonzero(ahead != ahead[-1])
+    return leader, float(grid[behind[-1] + 1] if behind.size else grid[0])
+
+
+def linear_schedule_start(setting: Setting) -> float | None:
+    """The initial value of a setting's linear learning-rate schedule (rl-zoo3's ``lin_<value>``), None if it has none."""
+    rates = {str(summary.get("hyperparams", {}).get("learning_rate", "")) for summary in setting.summaries}
+    if len(rates) != 1 or not (rate := rates.pop()).startswith("lin_"):
+        return None
+    return float(rate.removeprefix("lin_"))
 
 
 def run_delta(setting: Setting) -> float:

@@ -320,8 +320,28 @@ def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_wou
     }
     for (algo, _, _), s in settings.items():
         s.n_timesteps = 2_000_000
-        s.summaries = _summaries(1, iterations=976, wall_time=3600.0 if algo == "ppokfac" else 6000.0, timesteps=2_000_000)
+        s.curves[0].timesteps = 2 * s.curves[0].timesteps
+        rate = "lin_1e-4" if algo == "pposgd" else "0.03"
+        s.summaries = _summaries(
+            1,
+            iterations=976,
+            wall_time=3600.0 if algo == "ppokfac" else 6000.0,
+            timesteps=2_000_000,
+            hyperparams={"learning_rate": rate},
+        )
+    # PPOSGD rises to 700 in the first half and stays there; PPOKFAC's straight line to 600 never catches up
+    sgd = settings["pposgd", "default", "Humanoid-v5"].curves[0]
+    sgd.mean_return = np.minimum(sgd.mean_return * 2, 700.0)
     page = _page(tmp_path, settings)
+    assert "On these curves PPOSGD leads all along (1 seed: no verdict)." in page
+    # the same, with PPOKFAC rising to 1200: it passes PPOSGD's 700 at 2M · 700 / 1200 = 1.17M steps
+    kfac = settings["ppokfac", "default", "Humanoid-v5"].curves[0]
+    kfac.mean_return = 2 * kfac.mean_return
+    assert "On these curves PPOKFAC leads from 1.17M steps to the end" in _page(tmp_path, settings)
+    kfac.mean_return = kfac.mean_return / 2
+    # PPOSGD's linear schedule over 2M steps: mean 1e-4 / 2; the same steps of a 10M schedule: 1e-4 · (1 - 0.1)
+    assert "its mean over the run is 5e-05, against 9e-05 over the same steps of the report's 10M schedule." in page
+    assert "PPOKFAC's learning rate decays" not in page
     assert "What was run here, the sweep's `humanoid` group: PPOKFAC 2M steps, 1 seed; PPOSGD 2M steps, 1 seed." in (
         " ".join(page.split())
     )
