@@ -599,15 +599,19 @@ def _humanoid(r: Report) -> None:
             if lr0 is not None and setting.n_timesteps < 10_000_000:
                 # SB3's linear schedule reaches 0 at the end of learn(), so a shorter run decays faster
                 r.out(
-                    f"{setting.label}'s learning rate decays linearly to 0 over each run (`lin_{lr0:g}`), here over",
+                    f"{setting.label}'s learning rate decays linearly from {lr0:.2g} to 0 over each run, here over",
                     f"{setting.n_timesteps / 1e6:g}M steps: its mean over the run is {lr0 / 2:.2g}, against "
                     f"{lr0 * (1 - setting.n_timesteps / 2e7):.2g} over the same steps of the report's 10M schedule.",
                     "",
                 )
         seeds = min(s.n for s in present)
+        lead = "all along" if since == start else f"from {since / 1e6:.2f}M steps on"
+        finals = ", ".join(f"{s.label} {np.mean(s.finals):.0f}" for s in present)
         evidence = (
-            f"{present[0].n_timesteps / 1e6:g}M steps, {seeds} seed{'s' if seeds > 1 else ''} each (10M steps with 3 seeds: "
-            f"about {total / 2:.0f} h of this machine); the report's claim is about 4M steps and more."
+            f"{present[0].n_timesteps / 1e6:g}M steps, {seeds} seed{'s' if seeds > 1 else ''} each: {leader.label} leads "
+            f"{lead} ({finals} at the end), where the report has PPOKFAC "
+            f"behind until about 4M; fewer than {MIN_SEEDS} seeds give no verdict. 10M steps with 3 seeds: about "
+            f"{total / 2:.0f} h of this machine."
         )
     else:
         evidence = f"10M steps with several seeds do not fit; fewer than {MIN_SEEDS} seeds give no verdict."

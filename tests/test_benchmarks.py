@@ -350,6 +350,7 @@ def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_wou
     assert "about 40 h of runs, 20 h" in page
     assert "Final returns at 2M: PPOKFAC 600, PPOSGD 700 (in the report PPOKFAC is still behind at this point)." in page
     assert _verdict(page, "Humanoid") == (
-        "**Verdict: not measurable here.** 2M steps, 1 seed each (10M steps with 3 seeds: about 20 h of this machine); "
-        "the report's claim is about 4M steps and more."
+        "**Verdict: not measurable here.** 2M steps, 1 seed each: PPOSGD leads all along (PPOKFAC 600, PPOSGD 700 at the "
+        "end), where the report has PPOKFAC behind until about 4M; fewer than 3 seeds give no verdict. 10M steps with 3 "
+        "seeds: about 20 h of this machine."
     )
