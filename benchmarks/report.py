@@ -344,7 +344,16 @@ def write_report(settings: dict[tuple[str, str, str], Setting], out: Path) -> No
     else:
         agree = [e for e in envs if outcomes[e] == expected[e]]
         outcome = "reproduced" if len(agree) == len(envs) else "not reproduced" if not agree else "partly reproduced"
-        r.verdict(outcome, f"The comparison agrees with the report on {len(agree)} of {len(envs)} environments.")
+        ties = [e for e in envs if e not in agree and outcomes[e] == "tie"]
+        differ = [f"{e} ({comparison_words(outcomes[e], 'PPOKFAC', 'PPOSGD')})" for e in envs if e not in agree + ties]
+        others = ([f"a tie where the report has a winner on {', '.join(ties)} (no evidence either way)"] if ties else []) + (
+            [f"another difference than the report's on {', '.join(differ)}"] if differ else []
+        )
+        r.verdict(
+            outcome,
+            f"The comparison agrees with the report on {len(agree)} of {len(envs)} environments"
+            + (f"; {'; '.join(others)}." if others else "."),
+        )
 
     r.out("### Beside the published numbers", "")
     r.out(

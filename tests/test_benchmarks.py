@@ -164,7 +164,10 @@ def test_the_page_states_each_verdict(tmp_path):
     assert "| Hopper-v5 | PPOKFAC > PPOSGD | PPOKFAC > PPOSGD | yes |" in page
     assert "| InvertedDoublePendulum-v5 | PPOKFAC ≈ PPOSGD (tie) | PPOKFAC > PPOSGD | no |" in page
     assert "| Swimmer-v5 | PPOKFAC < PPOSGD | PPOKFAC > PPOSGD | no |" in page
-    assert "**Verdict: partly reproduced.** The comparison agrees with the report on 3 of 5 environments." in page
+    assert (
+        "**Verdict: partly reproduced.** The comparison agrees with the report on 3 of 5 environments; another difference "
+        "than the report's on InvertedDoublePendulum-v5 (PPOKFAC > PPOSGD), Swimmer-v5 (PPOKFAC > PPOSGD)."
+    ) in page
     assert "**Verdict: reproduced.** PPOKFAC's time in train() is 0.050 of PPOSGD's on 5 of 5 environments (" in page
     # no epochs or batch-size runs: never a verdict on them
     assert page.count("**Verdict: not measured yet.**") == 3
@@ -172,6 +175,15 @@ def test_the_page_states_each_verdict(tmp_path):
     # the algorithm pages include question 1's final returns; there was no ACKTR run
     table = (tmp_path / "results" / "final_returns.md").read_text()
     assert "| Hopper-v5 | 1000.0 (3 seeds) | 500.0 (3 seeds) | — |" in table
+    # Hopper tied: a tie is told apart from a contrary result
+    tied = _setting([400, 1000, 1600], "pposgd")
+    tied.summaries = settings["pposgd", "default", "Hopper-v5"].summaries
+    settings["pposgd", "default", "Hopper-v5"] = tied
+    page = _page(tmp_path, settings)
+    assert (
+        "The comparison agrees with the report on 2 of 5 environments; a tie where the report has a winner on Hopper-v5 "
+        "(no evidence either way); another difference than the report's on InvertedDoublePendulum-v5"
+    ) in page
 
 
 def test_the_step_size_table_reads_the_second_half_of_each_run(tmp_path):
