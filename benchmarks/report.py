@@ -596,10 +596,9 @@ def _humanoid(r: Report) -> None:
             "",
         )
         leader, since = lead_since(present[0], present[1])
-        start = max(c.timesteps[0] for s in present for c in s.curves)
         r.out(
             f"On these curves {leader.label} leads "
-            + ("all along" if since == start else f"from {since / 1e6:.2f}M steps to the end")
+            + ("all along" if since is None else f"from {since / 1e6:.2f}M steps to the end")
             + (f" ({present[0].n} seed{'s' if present[0].n > 1 else ''}: no verdict)." if present[0].n < MIN_SEEDS else "."),
             "",
         )
@@ -614,7 +613,7 @@ def _humanoid(r: Report) -> None:
                     "",
                 )
         seeds = min(s.n for s in present)
-        lead = "all along" if since == start else f"from {since / 1e6:.2f}M steps on"
+        lead = "all along" if since is None else f"from {since / 1e6:.2f}M steps on"
         finals = ", ".join(f"{s.label} {np.mean(s.finals):.0f}" for s in present)
         evidence = (
             f"{present[0].n_timesteps / 1e6:g}M steps, {seeds} seed{'s' if seeds > 1 else ''} each: {leader.label} leads "
@@ -792,8 +791,8 @@ def second_half(setting: Setting, of: str) -> list[np.ndarray]:
     return [h for h in halves if len(h)]
 
 
-def lead_since(a: Setting, b: Setting) -> tuple[Setting, float]:
-    """Which setting's mean curve is ahead at the end, and from which timestep on it stays ahead."""
+def lead_since(a: Setting, b: Setting) -> tuple[Setting, float | None]:
+    """Which setting's mean curve is ahead at the end, and from which timestep on it stays ahead (None: throughout)."""
     start = max(max(c.timesteps[0] for c in s.curves) for s in (a, b))
     end = min(min(c.timesteps[-1] for c in s.curves) for s in (a, b))
     grid = np.linspace(start, end, 500)
@@ -801,7 +800,7 @@ def lead_since(a: Setting, b: Setting) -> tuple[Setting, float]:
     ahead = mean[id(a)] > mean[id(b)]
     leader = a if ahead[-1] else b
     behind = np.flatnonzero(ahead != ahead[-1])
-    return leader, float(grid[behind[-1] + 1] if behind.size else grid[0])
+    return leader, float(grid[behind[-1] + 1]) if behind.size else None
 
 
 def linear_schedule_start(setting: Setting) -> float | None:
