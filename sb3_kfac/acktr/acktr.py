@@ -6,7 +6,6 @@ import warnings
 from typing import Any, ClassVar, TypeVar
 
 import torch
-import torch.nn.functional as F
 from stable_baselines3 import A2C
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.distributions import Distribution
@@ -56,9 +55,18 @@ class ACKTR(KFACAlgorithm, A2C):
     :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.002),
         ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
-    :param kfac_kwargs: keyword arguments of :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults
-        momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
-        max_dense_dim 1024
+    :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``:
+        defaults momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
+        max_dense_dim 1024, dampening 0, free_curvature "exact", weight_decay_mode "gradient"
+    :param critic_fit: how the critic is fitted: ``"joint"`` (its loss in the training loss, its blocks in the
+        actor's K-FAC optimizer and trust region), ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
+        the actor's update) or ``"adam"`` (Adam on minibatches, as SB3's PPO fits it)
+    :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-4 for "adam")
+    :param n_critic_epochs: the critic's passes over the rollout per update (None: 25 for "kfac", 10 for "adam")
+    :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 64 for "adam")
+    :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"``
+        only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
+        3e-4, weight_decay_mode "damping", inv_update_freq 2 (the ACKTR code's value-function optimizer)
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
@@ -96,6 +104,11 @@ class ACKTR(KFACAlgorithm, A2C):
         adaptive_lr: bool = True,
         adaptive_lr_kwargs: dict[str, Any] | None = None,
         kfac_kwargs: dict[str, Any] | None = None,
+        critic_fit: str = "joint",
+        critic_learning_rate: float | None = None,
+        n_critic_epochs: int | None = None,
+        critic_batch_size: int | None = None,
+        critic_kfac_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         if use_rms_prop or rms_prop_eps != 1e-5:
@@ -105,7 +118,18 @@ class ACKTR(KFACAlgorithm, A2C):
                 stacklevel=2,
             )
         self._init_kfac(
-            learning_rate, max_grad_norm, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs
+            learning_rate,
+            max_grad_norm,
+            vf_fisher_coef,
+            adaptive_lr,
+            adaptive_lr_kwargs,
+            kfac_kwargs,
+            policy_kwargs,
+            critic_fit,
+            critic_learning_rate,
+            n_critic_epochs,
+            critic_batch_size,
+            critic_kfac_kwargs,
         )
         super().__init__(
             policy,
@@ -143,11 +167,18 @@ class ACKTR(KFACAlgorithm, A2C):
         if self.normalize_advantage:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
         policy_loss = -(advantages * log_prob).mean()
-        value_loss = F.mse_loss(batch.returns, values)
         entropy = distribution.entropy()
         entropy_loss = torch.mean(log_prob) if entropy is None else -torch.mean(entropy)
-        loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
-        return loss, {"policy_loss": policy_loss.item(), "value_loss": value_loss.item(), "entropy_loss": entropy_loss.item()}
+        loss = policy_loss + self.ent_coef * entropy_loss
+        if self.joint_vf_coef:
+            value_loss = self.value_loss(batch, values)
+            loss = loss + self.joint_vf_coef * value_loss
+            return loss, {
+                "policy_loss": policy_loss.item(),
+                "value_loss": value_loss.item(),
+                "entropy_loss": entropy_loss.item(),
+            }
+        return loss, {"policy_loss": policy_loss.item(), "entropy_loss": entropy_loss.item()}
 
     def learn(
         self: SelfACKTR,

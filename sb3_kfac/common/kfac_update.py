@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
@@ -35,12 +36,29 @@ from stable_baselines3.common.utils import ConstantSchedule, explained_variance
 from torch import Tensor
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
+from sb3_kfac.common.critic import (
+    CRITIC_FIT_DEFAULTS,
+    CRITIC_FITS,
+    CRITIC_KFAC_DEFAULTS,
+    fit_critic,
+    make_critic_optimizer,
+    split_parameters,
+)
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
 from sb3_kfac.kfac import KFACOptimizer
 
 # the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4)
 KFAC_DEFAULTS: dict[str, Any] = dict(
-    momentum=0.9, stat_decay=0.99, damping=1e-2, kl_clip=1e-2, weight_decay=3e-4, inv_update_freq=2, max_dense_dim=1024
+    momentum=0.9,
+    stat_decay=0.99,
+    damping=1e-2,
+    kl_clip=1e-2,
+    weight_decay=3e-4,
+    inv_update_freq=2,
+    max_dense_dim=1024,
+    dampening=0.0,
+    free_curvature="exact",
+    weight_decay_mode="gradient",
 )
 
 # the training loss of one batch: (batch, distribution, values) -> (loss, metrics to log), or None to stop
@@ -116,6 +134,12 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     adaptive_lr_kwargs: dict[str, Any]
     kfac_kwargs: dict[str, Any]
     kl_after_update: float | None
+    critic_fit: str
+    critic_learning_rate: float
+    n_critic_epochs: int
+    critic_batch_size: int | None
+    critic_kfac_kwargs: dict[str, Any]
+    critic_optimizer: torch.optim.Optimizer | None
 
     def _init_kfac(
         self,
@@ -126,8 +150,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         adaptive_lr_kwargs: dict[str, Any] | None,
         kfac_kwargs: dict[str, Any] | None,
         policy_kwargs: dict[str, Any] | None,
+        critic_fit: str = "joint",
+        critic_learning_rate: float | None = None,
+        n_critic_epochs: int | None = None,
+        critic_batch_size: int | None = None,
+        critic_kfac_kwargs: dict[str, Any] | None = None,
     ) -> None:
         algorithm = type(self).__name__
+        self._init_critic(algorithm, critic_fit, critic_learning_rate, n_critic_epochs, critic_batch_size, critic_kfac_kwargs)
         if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
             _check(algorithm, "learning_rate", learning_rate, False, "a float > 0 or a schedule")
         if callable(learning_rate):
@@ -144,13 +174,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             )
         _check(algorithm, "max_grad_norm", max_grad_norm, max_grad_norm is None or max_grad_norm > 0, "None or > 0")
         _check(algorithm, "vf_fisher_coef", vf_fisher_coef, vf_fisher_coef >= 0, ">= 0")
-        kfac_kwargs = dict(kfac_kwargs or {})
-        unknown = set(kfac_kwargs) - set(KFAC_DEFAULTS)
-        if unknown:
-            raise ValueError(
-                f"{algorithm}: unknown kfac_kwargs {sorted(unknown)}; allowed: {sorted(KFAC_DEFAULTS)} "
-                "(the learning rate is `learning_rate`)"
-            )
+        kfac_kwargs = _known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
         adaptive_lr_kwargs = dict(adaptive_lr_kwargs or {})
         KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
         for key in ("optimizer_class", "optimizer_kwargs"):
@@ -166,18 +190,91 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
         self.kl_after_update = None
 
+    def _init_critic(
+        self,
+        algorithm: str,
+        critic_fit: str,
+        critic_learning_rate: float | None,
+        n_critic_epochs: int | None,
+        critic_batch_size: int | None,
+        critic_kfac_kwargs: dict[str, Any] | None,
+    ) -> None:
+        _check(algorithm, "critic_fit", critic_fit, critic_fit in CRITIC_FITS, f"one of {CRITIC_FITS}")
+        if critic_fit == "joint":
+            for name, value in [
+                ("critic_learning_rate", critic_learning_rate),
+                ("n_critic_epochs", n_critic_epochs),
+                ("critic_batch_size", critic_batch_size),
+                ("critic_kfac_kwargs", critic_kfac_kwargs),
+            ]:
+                _check(algorithm, name, value, value is None, "None with critic_fit='joint' (set critic_fit='kfac' or 'adam')")
+        if critic_fit != "kfac":
+            _check(
+                algorithm,
+                "critic_kfac_kwargs",
+                critic_kfac_kwargs,
+                critic_kfac_kwargs is None,
+                "None unless critic_fit='kfac'",
+            )
+        default_lr, default_epochs, default_batch = CRITIC_FIT_DEFAULTS.get(critic_fit, (0.0, 0, None))
+        lr = default_lr if critic_learning_rate is None else critic_learning_rate
+        epochs = default_epochs if n_critic_epochs is None else n_critic_epochs
+        batch = default_batch if critic_batch_size is None else critic_batch_size
+        if critic_fit != "joint":
+            ok_lr = isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0
+            _check(
+                algorithm, "critic_learning_rate", critic_learning_rate, ok_lr, "a finite float > 0 (None: the fit's default)"
+            )
+            ok_epochs = isinstance(epochs, int) and epochs >= 1
+            _check(algorithm, "n_critic_epochs", n_critic_epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
+            ok_batch = batch is None or (isinstance(batch, int) and batch >= 2)
+            _check(algorithm, "critic_batch_size", critic_batch_size, ok_batch, "an int >= 2 (None: the fit's default)")
+        self.critic_fit = critic_fit
+        self.critic_learning_rate = float(lr)
+        self.n_critic_epochs = epochs
+        self.critic_batch_size = batch
+        kwargs = _known_keys(
+            algorithm, "critic_kfac_kwargs", critic_kfac_kwargs, CRITIC_KFAC_DEFAULTS, "`critic_learning_rate`"
+        )
+        self.critic_kfac_kwargs = {**CRITIC_KFAC_DEFAULTS, **kwargs}
+        self.critic_optimizer = None
+
     def _setup_model(self) -> None:
         super()._setup_model()
+        algorithm = type(self).__name__
         if not isinstance(self.policy, ActorCriticPolicy):
             raise ValueError(
-                f"{type(self).__name__}: the policy must be an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
+                f"{algorithm}: the policy must be an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
                 f"MultiInputPolicy or a subclass), got {type(self.policy).__name__}"
             )
         # SB3 builds the policy's optimizer from its parameters only; K-FAC needs the modules, so it replaces it
         try:
-            self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
+            if self.critic_fit == "joint":
+                self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
+                return
+            actor, critic = split_parameters(self.policy)
+            self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), params=actor, **self.kfac_kwargs)
+            self.critic_optimizer = make_critic_optimizer(
+                self.policy, self.critic_fit, critic, self.critic_learning_rate, self.critic_kfac_kwargs
+            )
         except ValueError as error:
-            raise ValueError(f"{type(self).__name__}: {error}") from error
+            raise ValueError(f"{algorithm}: {error}") from error
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, tensors = super()._get_torch_save_params()
+        return ([*state_dicts, "critic_optimizer"] if self.critic_optimizer is not None else state_dicts), tensors
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "critic_optimizer"]
+
+    @property
+    def joint_vf_coef(self) -> float:
+        """The value loss's coefficient in the training loss: ``vf_coef`` when the critic is fitted jointly, else 0."""
+        return self.vf_coef if self.critic_fit == "joint" else 0.0  # type: ignore[attr-defined]
+
+    def value_loss(self, batch: Any, values: Tensor) -> Tensor:
+        """The critic's loss on a batch: the mean squared error to the value targets (the returns)."""
+        return F.mse_loss(batch.returns, values)
 
     def _update_learning_rate(self, optimizers: torch.optim.Optimizer | list[torch.optim.Optimizer]) -> None:
         if not self.adaptive_lr:
@@ -228,6 +325,19 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if stop:
                 break
 
+        if self.critic_optimizer is not None:
+            critic_metrics = fit_critic(
+                self.policy,
+                self.critic_optimizer,
+                self.rollout_buffer,
+                whole,
+                self.n_critic_epochs,
+                self.critic_batch_size,
+                self.value_loss,
+            )
+            for key, value in critic_metrics.items():
+                self.logger.record(f"train/{key}", value)
+
         took_a_step = optimizer.skipped_steps - skipped_before < stepped
         with torch.no_grad():
             self.kl_after_update = (
@@ -253,6 +363,16 @@ def _contains_kl_adaptive(callback: object) -> bool:
     if isinstance(callback, CallbackList):
         return _contains_kl_adaptive(callback.callbacks)
     return isinstance(callback, list) and any(_contains_kl_adaptive(c) for c in callback)
+
+
+def _known_keys(algorithm: str, name: str, kwargs: dict[str, Any] | None, defaults: dict[str, Any], lr: str) -> dict[str, Any]:
+    kwargs = dict(kwargs or {})
+    unknown = set(kwargs) - set(defaults)
+    if unknown:
+        raise ValueError(
+            f"{algorithm}: unknown {name} {sorted(unknown)}; allowed: {sorted(defaults)} (the learning rate is {lr})"
+        )
+    return kwargs
 
 
 def _check(algorithm: str, name: str, value: Any, ok: bool, allowed: str) -> None:

@@ -7,7 +7,8 @@ The update, top to bottom (see ``docs/kfac.md`` for the conventions):
    get G from per-sample gradients. On leaving the block the new statistics enter running averages.
 2. ``opt.step()`` refreshes the eigendecompositions every ``inv_update_freq`` steps, preconditions every
    block, V = (A ⊗ G + (λ + wd)I)⁻¹ (∇ + wd·θ), scales all of them by the trust-region factor
-   ν = min(1, √(kl_clip / (lr² Σ⟨V, ∇⟩))), and applies heavy-ball momentum: buf ← m·buf + ν·V, θ ← θ − lr·buf.
+   ν = min(1, √(kl_clip / (lr² Σ⟨V, ∇⟩))), summed over this optimizer's blocks, and applies heavy-ball
+   momentum: buf ← m·buf + (1−d)·ν·V, θ ← θ − lr·buf.
 
 Recording (1) and stepping (2) are separate so that a data-parallel caller can all-reduce the statistics
 (:meth:`KFACOptimizer.merge_statistics` receives them) and the gradients in between.
@@ -18,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import weakref
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
@@ -31,6 +32,9 @@ from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper
 from sb3_kfac.kfac.registration import register
 
 logger = logging.getLogger(__name__)
+
+FREE_CURVATURES = ("exact", "damping")
+WEIGHT_DECAY_MODES = ("gradient", "damping")
 
 # statistics of one recording: block name -> (A statistic or None for free parameters, G statistic)
 Statistics = dict[str, tuple[Tensor | None, Tensor]]
@@ -198,18 +202,29 @@ class _ForwardHook:
 class KFACOptimizer(Optimizer):
     """Kronecker-factored approximate natural gradient (K-FAC) with a KL trust region.
 
-    :param model: the module whose trainable parameters are optimized; ``nn.Linear`` and ``nn.Conv2d`` get
-        Kronecker factors, every other parameter an exact per-sample Fisher block
+    :param model: the module whose layers are hooked; ``nn.Linear`` and ``nn.Conv2d`` get Kronecker factors,
+        every other parameter an exact per-sample Fisher block
     :param lr: learning rate η (≥ 0; 0, where a decaying schedule ends, leaves the parameters unchanged)
-    :param momentum: heavy-ball momentum m in [0, 1): buf ← m·buf + ν·V, θ ← θ − η·buf
+    :param momentum: heavy-ball momentum m in [0, 1): buf ← m·buf + (1−dampening)·ν·V, θ ← θ − η·buf
     :param stat_decay: running-average decay d in [0, 1) of the factors: S ← d·S + (1−d)·S_new
     :param damping: Tikhonov damping λ ≥ 0, exact in the eigenbasis: (A ⊗ G + λI)⁻¹
-    :param kl_clip: trust-region size c > 0: the step is scaled by ν = min(1, √(c / (η² Σ⟨V, ∇⟩))); None
-        turns the scaling off
-    :param weight_decay: L2 coefficient wd ≥ 0: wd·θ is added to the gradient and wd to the damping, so that
-        the preconditioner sees the curvature of the regularized loss
+    :param kl_clip: trust-region size c > 0: the step is scaled by ν = min(1, √(c / (η² Σ⟨V, ∇⟩))), the sum
+        over this optimizer's blocks only; None turns the scaling off
+    :param weight_decay: L2 coefficient wd ≥ 0, added to the damping (so that the preconditioner sees the
+        curvature of the regularized loss) and, with ``weight_decay_mode="gradient"``, wd·θ to the gradient
     :param inv_update_freq: refresh the eigendecompositions every this many steps (≥ 1)
     :param max_dense_dim: free parameters with more elements than this get a diagonal Fisher block (≥ 1)
+    :param params: the parameters this optimizer owns, all from ``model`` (default: every trainable one):
+        two optimizers over disjoint parts of one model (an actor and a critic) each precondition, and
+        trust-region-scale, their own blocks. A layer's weight and bias go together.
+    :param dampening: dampening d in [0, 1) of the momentum buffer, which starts at 0: with
+        ``dampening=momentum`` the steady-state step is η·ν·V (the lr·(1−m) convention of the TF K-FAC of the
+        ACKTR code), with 0 (the default) it is η·ν·V / (1−m)
+    :param free_curvature: the Fisher block of free parameters (``log_std``, ...): ``"exact"`` (the
+        per-sample Fisher) or ``"damping"`` (none: their step is the gradient over λ + wd, what the TF K-FAC
+        of the ACKTR code gives a parameter that feeds no matrix product)
+    :param weight_decay_mode: ``"gradient"`` adds wd·θ to the gradient and wd to the damping; ``"damping"``
+        adds wd to the damping only (the ACKTR code's convention: no L2 term in the loss)
     """
 
     def __init__(
@@ -223,6 +238,10 @@ class KFACOptimizer(Optimizer):
         weight_decay: float = 0.0,
         inv_update_freq: int = 10,
         max_dense_dim: int = 1024,
+        params: Iterable[nn.Parameter] | None = None,
+        dampening: float = 0.0,
+        free_curvature: str = "exact",
+        weight_decay_mode: str = "gradient",
     ) -> None:
         if not isinstance(model, nn.Module):
             raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
@@ -234,14 +253,31 @@ class KFACOptimizer(Optimizer):
         _check("weight_decay", weight_decay, weight_decay >= 0, ">= 0")
         _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
         _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
-        params = [p for p in model.parameters() if p.requires_grad]
-        if not params:
+        _check("dampening", dampening, 0 <= dampening < 1, "in [0, 1)")
+        _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
+        _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
+        if free_curvature == "damping":
+            _check("damping", damping, damping + weight_decay > 0, "> 0 (or weight_decay > 0) with free_curvature='damping'")
+        trainable = [p for p in model.parameters() if p.requires_grad]
+        if params is None:
+            owned = trainable
+        else:
+            owned = list(params)
+            in_model = {id(p) for p in trainable}
+            if not all(isinstance(p, torch.Tensor) and id(p) in in_model for p in owned):
+                raise ValueError("KFACOptimizer: invalid params; allowed: trainable parameters of `model`")
+            owned = list({id(p): p for p in owned}.values())
+        if not owned:
             raise ValueError("KFACOptimizer: model has no trainable parameters (allowed: a model with at least one)")
-        defaults = dict(lr=lr, momentum=momentum, damping=damping, kl_clip=kl_clip, weight_decay=weight_decay)
-        super().__init__(params, defaults)
+        defaults = dict(
+            lr=lr, momentum=momentum, damping=damping, kl_clip=kl_clip, weight_decay=weight_decay, dampening=dampening
+        )
+        super().__init__(owned, defaults)
         self.stat_decay = stat_decay
         self.inv_update_freq = inv_update_freq
-        self.registration = register(model, max_dense_dim)
+        self.free_curvature = free_curvature
+        self.weight_decay_mode = weight_decay_mode
+        self.registration = register(model, max_dense_dim, owned if params is not None else None)
         self.factors: dict[str, tuple[Factor, Factor]] = {}
         for helper in self.registration.helpers:
             param = helper.params[0]
@@ -345,25 +381,30 @@ class KFACOptimizer(Optimizer):
         group = self.param_groups[0]
         lr, momentum, kl_clip, weight_decay = group["lr"], group["momentum"], group["kl_clip"], group["weight_decay"]
         damping = group["damping"] + weight_decay
+        dampening = group.get("dampening", 0.0)  # a state dict saved before dampening existed has none
+        gradient_decay = weight_decay if self.weight_decay_mode == "gradient" else 0.0
 
         blocks: list[tuple[LayerHelper, Tensor]] = []
         for helper in self.registration.helpers:
-            grad = self._gradient_matrix(helper, weight_decay)
+            grad = self._gradient_matrix(helper, gradient_decay)
             if grad is not None:
                 blocks.append((helper, grad))
         if not blocks:
             return loss
-        if not self._refresh_eigenbases([h for h, _ in blocks]):
+        if not self._refresh_eigenbases([h for h, _ in blocks if not self._damping_only(h)]):
             self._skip("no eigendecomposition available yet")
             return loss
 
         directions = []
         for helper, grad in blocks:
+            if self._damping_only(helper):
+                directions.append(grad / damping)
+                continue
             a, g = self.factors[helper.name]
             a.to_(grad.device)
             g.to_(grad.device)
             directions.append(precondition(grad, a, g, damping))
-        # Σ⟨V, ∇⟩ over every block, free parameters included: the predicted KL of the step is ½η²Σ⟨V, ∇⟩.
+        # Σ⟨V, ∇⟩ over every block of this optimizer, free parameters included: the predicted KL of the step is ½η²Σ⟨V, ∇⟩.
         # It is finite exactly when every gradient and direction is (the factors are finite by construction),
         # so it doubles as the check that keeps a NaN or inf from ever reaching the parameters.
         vg_sum = float(torch.stack([(v * grad).sum() for v, (_, grad) in zip(directions, blocks)]).sum())
@@ -385,16 +426,18 @@ class KFACOptimizer(Optimizer):
                     continue
                 state = self.state[param]
                 if "momentum_buffer" not in state or momentum == 0:
-                    state["momentum_buffer"] = update.mul(nu)
+                    # the buffer starts at 0, so the first step is dampened too (torch's SGD copies it undampened):
+                    # with dampening = momentum this is exactly the TF convention lr·(1−m)
+                    state["momentum_buffer"] = update.mul(nu * (1.0 - dampening))
                 else:
                     updates.append(update)
                     buffers.append(state["momentum_buffer"])
                 params.append(param)
                 steps.append(state["momentum_buffer"])
-        # buf ← m·buf + ν·V and θ ← θ − η·buf, one fused call per operation rather than one per tensor
+        # buf ← m·buf + (1−dampening)·ν·V and θ ← θ − η·buf, one fused call per operation rather than one per tensor
         if buffers:
             torch._foreach_mul_(buffers, momentum)
-            torch._foreach_add_(buffers, updates, alpha=nu)
+            torch._foreach_add_(buffers, updates, alpha=nu * (1.0 - dampening))
         torch._foreach_add_(params, steps, alpha=-lr)
         self.steps += 1
         return loss
@@ -402,7 +445,7 @@ class KFACOptimizer(Optimizer):
     def _gradient_matrix(self, helper: LayerHelper, weight_decay: float) -> Tensor | None:
         if all(p.grad is None for p in helper.params):
             return None
-        if self.factors[helper.name][1].value is None:
+        if self.factors[helper.name][1].value is None and not self._damping_only(helper):
             raise RuntimeError(
                 f"KFACOptimizer.step(): no curvature recorded for '{helper.name}'. Run the Fisher loss's forward and "
                 "backward inside `with optimizer.record_curvature() as curvature:` before step()"
@@ -418,6 +461,9 @@ class KFACOptimizer(Optimizer):
         if weight_decay:
             matrix = matrix + weight_decay * helper.to_matrix([p.detach() for p in helper.params])
         return matrix
+
+    def _damping_only(self, helper: LayerHelper) -> bool:
+        return self.free_curvature == "damping" and isinstance(helper, FreeParameterHelper)
 
     def _refresh_eigenbases(self, helpers: list[LayerHelper]) -> bool:
         refresh = self.steps % self.inv_update_freq == 0

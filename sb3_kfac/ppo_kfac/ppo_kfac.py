@@ -59,9 +59,18 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.002),
         ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
-    :param kfac_kwargs: keyword arguments of :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults
-        momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
-        max_dense_dim 1024
+    :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``:
+        defaults momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
+        max_dense_dim 1024, dampening 0, free_curvature "exact", weight_decay_mode "gradient"
+    :param critic_fit: how the critic is fitted: ``"joint"`` (its loss in the training loss, its blocks in the
+        actor's K-FAC optimizer and trust region), ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
+        the actor's update) or ``"adam"`` (Adam on minibatches, as SB3's PPO fits it)
+    :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-4 for "adam")
+    :param n_critic_epochs: the critic's passes over the rollout per update (None: 25 for "kfac", 10 for "adam")
+    :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 64 for "adam")
+    :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"``
+        only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
+        3e-4, weight_decay_mode "damping", inv_update_freq 2 (the ACKTR code's value-function optimizer)
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
@@ -102,6 +111,11 @@ class PPOKFAC(KFACAlgorithm, PPO):
         adaptive_lr: bool = True,
         adaptive_lr_kwargs: dict[str, Any] | None = None,
         kfac_kwargs: dict[str, Any] | None = None,
+        critic_fit: str = "joint",
+        critic_learning_rate: float | None = None,
+        n_critic_epochs: int | None = None,
+        critic_batch_size: int | None = None,
+        critic_kfac_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         if not isinstance(n_epochs, int) or n_epochs < 1:
@@ -109,7 +123,18 @@ class PPOKFAC(KFACAlgorithm, PPO):
         if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 2):
             raise ValueError(f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch) or an int >= 2")
         self._init_kfac(
-            learning_rate, max_grad_norm, vf_fisher_coef, adaptive_lr, adaptive_lr_kwargs, kfac_kwargs, policy_kwargs
+            learning_rate,
+            max_grad_norm,
+            vf_fisher_coef,
+            adaptive_lr,
+            adaptive_lr_kwargs,
+            kfac_kwargs,
+            policy_kwargs,
+            critic_fit,
+            critic_learning_rate,
+            n_critic_epochs,
+            critic_batch_size,
+            critic_kfac_kwargs,
         )
         super().__init__(
             policy,
@@ -149,10 +174,17 @@ class PPOKFAC(KFACAlgorithm, PPO):
         if self.clip_range_vf is not None:
             clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
             self.logger.record("train/clip_range_vf", clip_range_vf)
-        self._kfac_train(self.n_epochs, self.batch_size, self._clipped_surrogate(clip_range, clip_range_vf))
+        self._kfac_train(self.n_epochs, self.batch_size, self._clipped_surrogate(clip_range))
         self.logger.record("train/clip_range", clip_range)
 
-    def _clipped_surrogate(self, clip_range: float, clip_range_vf: float | None) -> TrainingLoss:
+    def value_loss(self, batch: Any, values: Tensor) -> Tensor:
+        """PPO's value loss: the squared error to the returns, of values clipped around the rollout's (``clip_range_vf``)."""
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+            values = batch.old_values + torch.clamp(values - batch.old_values, -clip_range_vf, clip_range_vf)
+        return F.mse_loss(batch.returns, values)
+
+    def _clipped_surrogate(self, clip_range: float) -> TrainingLoss:
         def loss(batch: Any, distribution: Distribution, values: Tensor) -> tuple[Tensor, dict[str, float]] | None:
             log_prob = distribution.log_prob(batch_actions(self.action_space, batch.actions))
             advantages = batch.advantages
@@ -162,13 +194,14 @@ class PPOKFAC(KFACAlgorithm, PPO):
             policy_loss = -torch.min(
                 advantages * ratio, advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
             ).mean()
-            values_pred = values
-            if clip_range_vf is not None:
-                values_pred = batch.old_values + torch.clamp(values - batch.old_values, -clip_range_vf, clip_range_vf)
-            value_loss = F.mse_loss(batch.returns, values_pred)
             entropy = distribution.entropy()
             entropy_loss = torch.mean(log_prob) if entropy is None else -torch.mean(entropy)
-            total = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+            total = policy_loss + self.ent_coef * entropy_loss
+            value_metrics = {}
+            if self.joint_vf_coef:
+                value_loss = self.value_loss(batch, values)
+                total = total + self.joint_vf_coef * value_loss
+                value_metrics = {"value_loss": value_loss.item()}
             with torch.no_grad():
                 log_ratio = log_prob - batch.old_log_prob
                 approx_kl = torch.mean((torch.exp(log_ratio) - 1) - log_ratio).item()
@@ -178,7 +211,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
                 return None
             return total, {
                 "policy_gradient_loss": policy_loss.item(),
-                "value_loss": value_loss.item(),
+                **value_metrics,
                 "entropy_loss": entropy_loss.item(),
                 "approx_kl": approx_kl,
                 "clip_fraction": torch.mean((torch.abs(ratio - 1) > clip_range).float()).item(),

@@ -13,6 +13,7 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
+from sb3_kfac.common.critic import CRITIC_KFAC_DEFAULTS
 from sb3_kfac.common.kfac_update import KFAC_DEFAULTS
 from sb3_kfac.zoo.registration import ALGORITHMS, hyperparams_path
 
@@ -35,6 +36,7 @@ SET_BY_ZOO = frozenset({"self", "env", "seed", "verbose", "device", "tensorboard
 #: nested keyword dicts of our algorithms, accepted as a YAML mapping or as a "dict(...)" string like policy_kwargs
 NESTED_KEYS: dict[str, frozenset[str]] = {
     "kfac_kwargs": frozenset(KFAC_DEFAULTS),
+    "critic_kfac_kwargs": frozenset(CRITIC_KFAC_DEFAULTS),
     "adaptive_lr_kwargs": frozenset(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self"},
 }
 

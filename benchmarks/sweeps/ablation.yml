@@ -1,0 +1,61 @@
+# The ablation of PPOKFAC's settings (docs/ablation.md): which of the differences between sb3_kfac 0.2.0 and
+# the report's code base (openai/baselines old_acktr_cont) closes the gap to PPOSGD. A variant overrides the
+# keys of the packaged rl-zoo3 entry that it names, as `-params` would.
+#
+# The screen: 500k steps x 3 seeds on Reacher, Hopper and HalfCheetah, most promising first. Its baselines
+# are the first 500k steps of the 1M-step runs of benchmarks/sweeps/report.yml (PPOKFAC's 0.2.0 defaults,
+# PPOSGD), and of the 1M-step δ = 0.01 runs on Hopper: a K-FAC run's adapted learning rate does not depend on
+# the run's length, so its first 500k steps are those of a 500k-step run. PPOSGD's linear schedule does.
+groups:
+  # the combination that the issue's two-seed check found level with PPOSGD, with either critic
+  screen_combined:
+    algos: [ppokfac]
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic+delta_0.01+log_std_damping:
+        critic_fit: adam
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping}
+      kfac_critic+delta_0.01+log_std_damping:
+        critic_fit: kfac
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping}
+  # one change at a time from the 0.2.0 defaults
+  screen_single:
+    algos: [ppokfac]
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic: {critic_fit: adam}
+      kfac_critic: {critic_fit: kfac}
+      log_std_damping: {kfac_kwargs: {free_curvature: damping}}
+      momentum_dampened: {kfac_kwargs: {dampening: 0.9}}
+      weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping}}
+      gae_lambda_0.97: {gae_lambda: 0.97}
+      no_reward_norm: {normalize: "{'norm_obs': True, 'norm_reward': False}"}
+      time_feature: {env_wrapper: [sb3_contrib.common.wrappers.TimeFeatureWrapper]}
+      previous_obs: {env_wrapper: [{gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}}]}
+  # δ = 0.01 alone: Hopper's runs are the 1M-step ones of report.yml
+  screen_single_delta:
+    algos: [ppokfac]
+    envs: [Reacher-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      delta_0.01: {adaptive_lr_kwargs: {delta: 0.01}}
+  # the combination built up one step at a time
+  screen_cumulative:
+    algos: [ppokfac]
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic+delta_0.01:
+        critic_fit: adam
+        adaptive_lr_kwargs: {delta: 0.01}
+      kfac_critic+delta_0.01:
+        critic_fit: kfac
+        adaptive_lr_kwargs: {delta: 0.01}

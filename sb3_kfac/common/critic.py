@@ -1,0 +1,152 @@
+"""The critic fitted apart from the actor: its own optimizer, its own passes over the rollout.
+
+PPOKFAC and ACKTR optimize the actor with K-FAC under a KL trust region. The critic is not part of the
+policy's KL, so it can be fitted on its own (``critic_fit``):
+
+* ``"joint"``: the critic's loss is in the training loss and its blocks in the actor's K-FAC optimizer,
+  sharing its steps, its learning rate and its trust region (sb3_kfac 0.2.0);
+* ``"kfac"``: a second K-FAC optimizer over the critic's parameters alone, with the Gauss-Newton Fisher of a
+  unit-variance Gaussian output, fitting the value targets in whole-batch steps (the ACKTR code's critic:
+  25 steps per batch, damping 0.1, stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention);
+* ``"adam"``: Adam on minibatches, as SB3's PPO and sb3-contrib's TRPO fit their critics (10 epochs of 64).
+
+The critic's parameters are those that only the value path reaches, found by differentiating both heads
+of the policy once, so any :class:`~stable_baselines3.common.policies.ActorCriticPolicy` works as long as
+the two heads share no parameter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import explained_variance
+from torch import Tensor, nn
+
+from sb3_kfac.kfac import KFACOptimizer
+
+CRITIC_FITS = ("joint", "kfac", "adam")
+
+# the ACKTR code's value-function K-FAC (old_acktr_cont value_functions.py), in this optimizer's terms
+CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
+    momentum=0.9,
+    dampening=0.9,
+    stat_decay=0.95,
+    damping=0.1,
+    kl_clip=0.3,
+    weight_decay=3e-4,
+    weight_decay_mode="damping",
+    inv_update_freq=2,
+    max_dense_dim=1024,
+    free_curvature="exact",
+)
+
+# the defaults that depend on the fit: (learning rate, passes over the rollout, batch size; None: the whole rollout)
+CRITIC_FIT_DEFAULTS: dict[str, tuple[float, int, int | None]] = {"kfac": (0.1, 25, None), "adam": (3e-4, 10, 64)}
+
+# SB3's PPO clips its (joint) gradient at this norm; the Adam critic fits as PPOSGD's critic does
+ADAM_MAX_GRAD_NORM = 0.5
+
+# the value loss of one batch: (batch, predicted values) -> loss
+ValueLoss = Callable[[Any, Tensor], Tensor]
+
+
+def split_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
+    """The policy's trainable parameters as (actor's, critic's): those the action distribution and the values reach.
+
+    Found by one backward pass of each head on a sampled observation, through SB3's public
+    ``get_distribution`` and ``predict_values``, so custom feature extractors and networks are covered.
+
+    :raises ValueError: when a parameter feeds both heads (a shared features extractor with parameters)
+    """
+    obs, _ = policy.obs_to_tensor(policy.observation_space.sample())
+    trainable = [p for p in policy.parameters() if p.requires_grad]
+    with torch.enable_grad():
+        distribution = policy.get_distribution(obs)
+        actor_out = distribution.distribution if hasattr(distribution, "distribution") else None
+        if isinstance(actor_out, torch.distributions.Categorical):
+            head = actor_out.logits.sum()
+        elif isinstance(actor_out, torch.distributions.Normal):
+            head = actor_out.loc.sum() + actor_out.scale.sum()
+        else:  # MultiCategorical, Bernoulli and others: a log-probability reaches every parameter of the head
+            head = distribution.log_prob(distribution.sample().detach()).sum()
+        actor_grads = torch.autograd.grad(head, trainable, allow_unused=True)
+        critic_grads = torch.autograd.grad(policy.predict_values(obs).sum(), trainable, allow_unused=True)
+    actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
+    critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
+    shared = [name for name, p in policy.named_parameters() if id(p) in actor_ids & critic_ids]
+    if shared:
+        raise ValueError(
+            f"a separate critic fit needs a critic that shares no parameter with the actor; shared: {shared[:4]}"
+            f"{' ...' if len(shared) > 4 else ''}. Use critic_fit='joint', or policy_kwargs=dict("
+            "share_features_extractor=False)"
+        )
+    # a parameter neither head reaches (an unused layer) is the actor's: its optimizer skips what gets no gradient
+    critic = [p for p in trainable if id(p) in critic_ids]
+    return [p for p in trainable if id(p) not in critic_ids], critic
+
+
+def make_critic_optimizer(
+    policy: ActorCriticPolicy, fit: str, params: list[nn.Parameter], learning_rate: float, kfac_kwargs: dict[str, Any]
+) -> torch.optim.Optimizer:
+    """The critic's own optimizer: K-FAC over the critic's parameters of ``policy``, or Adam."""
+    if fit == "kfac":
+        return KFACOptimizer(policy, lr=learning_rate, params=params, **kfac_kwargs)
+    # SB3's PPO uses Adam with eps 1e-5 (its policies' default optimizer_kwargs)
+    return torch.optim.Adam(params, lr=learning_rate, eps=1e-5)
+
+
+def fit_critic(
+    policy: ActorCriticPolicy,
+    optimizer: torch.optim.Optimizer,
+    rollout_buffer: RolloutBuffer,
+    whole: Any,
+    n_epochs: int,
+    batch_size: int | None,
+    value_loss: ValueLoss,
+) -> dict[str, float]:
+    """Fit the critic to the rollout's value targets: ``n_epochs`` passes in batches of ``batch_size``.
+
+    K-FAC steps record the critic's Gauss-Newton Fisher on the same forward pass as the loss; the actor's
+    parameters, its optimizer and its momentum are not touched.
+
+    :param policy: the actor-critic policy
+    :param optimizer: the critic's optimizer (:func:`make_critic_optimizer`)
+    :param rollout_buffer: the rollout, for minibatches
+    :param whole: the whole rollout as one batch (reused by whole-batch steps, as the actor's update does)
+    :param n_epochs: passes over the rollout
+    :param batch_size: samples per step (None: the whole rollout)
+    :param value_loss: the loss of the values of a batch
+    :return: the mean value loss over the steps, and the explained variance of the fitted critic on the batch
+    """
+    losses = []
+    kfac = isinstance(optimizer, KFACOptimizer)
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    for _ in range(n_epochs):
+        for batch in [whole] if batch_size is None else rollout_buffer.get(batch_size):
+            if isinstance(optimizer, KFACOptimizer):
+                with optimizer.record_curvature() as curvature:
+                    values = policy.predict_values(batch.observations).flatten()
+                    with torch.no_grad():
+                        noisy = values + torch.randn_like(values)
+                    # the Gauss-Newton matrix of a unit-variance Gaussian output model of the values
+                    curvature.backward((values - noisy).pow(2).mean(), retain_graph=True)
+            else:
+                values = policy.predict_values(batch.observations).flatten()
+            loss = value_loss(batch, values)
+            optimizer.zero_grad()
+            loss.backward()
+            if not kfac:
+                torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)
+            optimizer.step()
+            losses.append(loss.item())
+    with torch.no_grad():
+        fitted = policy.predict_values(whole.observations).flatten()
+    return {
+        "critic_loss": float(np.mean(losses)),
+        "critic_explained_variance": float(explained_variance(fitted.cpu().numpy(), whole.returns.cpu().numpy())),
+    }
