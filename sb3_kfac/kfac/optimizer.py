@@ -219,7 +219,7 @@ class KFACOptimizer(Optimizer):
         trust-region-scale, their own blocks. A layer's weight and bias go together.
     :param dampening: dampening d in [0, 1) of the momentum buffer, which starts at 0: with
         ``dampening=momentum`` the steady-state step is η·ν·V (the lr·(1−m) convention of the TF K-FAC of the
-        ACKTR code), with 0 (the default) it is η·ν·V / (1−m)
+        ACKTR code), with 0 (the default) it is η·ν·V / (1−m); without momentum it has no effect
     :param free_curvature: the Fisher block of free parameters (``log_std``, ...): ``"exact"`` (the
         per-sample Fisher) or ``"damping"`` (none: their step is the gradient over λ + wd, what the TF K-FAC
         of the ACKTR code gives a parameter that feeds no matrix product)
@@ -425,7 +425,9 @@ class KFACOptimizer(Optimizer):
                 if param.grad is None:
                     continue
                 state = self.state[param]
-                if "momentum_buffer" not in state or momentum == 0:
+                if momentum == 0:  # no buffer to dampen, as in torch's SGD
+                    state["momentum_buffer"] = update.mul(nu)
+                elif "momentum_buffer" not in state:
                     # the buffer starts at 0, so the first step is dampened too (torch's SGD copies it undampened):
                     # with dampening = momentum this is exactly the TF convention lr·(1−m)
                     state["momentum_buffer"] = update.mul(nu * (1.0 - dampening))

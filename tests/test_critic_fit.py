@@ -1,0 +1,181 @@
+"""The critic fitted apart from the actor (critic_fit="kfac" or "adam"): its step against a dense solve on the
+critic's blocks alone, the actor untouched by it, the actor's trust region blind to it, save/load, errors."""
+
+from __future__ import annotations
+
+import copy
+
+import gymnasium as gym
+import pytest
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.utils import set_random_seed
+from torch import nn
+
+from sb3_kfac import ACKTR, PPOKFAC
+from sb3_kfac.common.critic import fit_critic
+from tests.oracles import damped_kron_solve, homogeneous, kfac_factors, trust_scale
+from tests.test_save_load import assert_same_tensors
+
+SMALL = dict(net_arch=dict(pi=[8], vf=[8]))
+
+
+def collected(model):
+    """A model with one rollout in its buffer, ready for train()."""
+    _, callback = model._setup_learn(model.n_steps)
+    callback.on_training_start(locals(), globals())
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    return model
+
+
+def layer_matrix(layer: nn.Linear) -> torch.Tensor:
+    return torch.cat([layer.weight, layer.bias[:, None]], dim=1)
+
+
+def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
+    damping, weight_decay, lr, kl_clip = 0.1, 3e-4, 0.5, 1e-3
+    model = PPOKFAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=64,
+        seed=0,
+        policy_kwargs=SMALL,
+        critic_fit="kfac",
+        critic_learning_rate=lr,
+        critic_kfac_kwargs=dict(momentum=0.0, damping=damping, weight_decay=weight_decay, kl_clip=kl_clip),
+    )
+    collected(model)
+    policy, critic_opt = model.policy, model.critic_optimizer
+    actor_before = {name: p.detach().clone() for name, p in policy.named_parameters() if "value" not in name}
+    actor_state = copy.deepcopy(policy.optimizer.state_dict())
+    whole = next(model.rollout_buffer.get(None))
+    hidden_layer, out_layer = policy.mlp_extractor.value_net[0], policy.value_net
+
+    # oracle in float64: the critic's forward written out, ε drawn as fit_critic draws it, factors from explicit rows
+    torch.manual_seed(7)
+    eps = torch.randn(len(whole.returns)).double()
+    obs, returns = whole.observations.double(), whole.returns.double()
+    w1, w2 = layer_matrix(hidden_layer).detach().double(), layer_matrix(out_layer).detach().double()
+    inputs1 = homogeneous(obs)
+    pre1 = (inputs1 @ w1.T).detach().requires_grad_()
+    inputs2 = homogeneous(torch.tanh(pre1))
+    pre2 = inputs2 @ w2.T
+    values = pre2.flatten()
+    noisy = values.detach() + eps
+    grad1, grad2 = torch.autograd.grad((values - noisy).pow(2).sum(), [pre1, pre2])
+    factors = [kfac_factors(inputs1[:, None], grad1[:, None]), kfac_factors(inputs2.detach()[:, None], grad2[:, None])]
+    w1_, w2_ = w1.clone().requires_grad_(), w2.clone().requires_grad_()
+    v = (homogeneous(torch.tanh(homogeneous(obs) @ w1_.T)) @ w2_.T).flatten()
+    grads = torch.autograd.grad(((returns - v) ** 2).mean(), [w1_, w2_])  # no wd·θ: weight_decay_mode="damping"
+    directions = [damped_kron_solve(a, g, grad, damping + weight_decay) for (a, g), grad in zip(factors, grads)]
+    nu = trust_scale(directions, list(grads), lr, kl_clip)
+    assert nu < 1.0, "the test must exercise the critic's trust region"
+
+    torch.manual_seed(7)
+    metrics = fit_critic(policy, critic_opt, model.rollout_buffer, whole, 1, None, model.value_loss)
+    # float32 against float64: the steps themselves (not the weights, which are much larger) are compared
+    step1 = w1 - layer_matrix(hidden_layer).detach().double()
+    step2 = w2 - layer_matrix(out_layer).detach().double()
+    torch.testing.assert_close(step1, lr * nu * directions[0], rtol=1e-3, atol=1e-3 * float(step1.abs().max()))
+    torch.testing.assert_close(step2, lr * nu * directions[1], rtol=1e-3, atol=1e-3 * float(step2.abs().max()))
+    assert critic_opt.last_trust_scale == pytest.approx(nu, rel=1e-3)
+    assert set(metrics) == {"critic_loss", "critic_explained_variance"}
+    # the actor: parameters, optimizer state (momentum, factors, η) as they were
+    for name, param in policy.named_parameters():
+        if name in actor_before:
+            torch.testing.assert_close(param.detach(), actor_before[name], rtol=0, atol=0)
+    assert_same_tensors(policy.optimizer.state_dict(), actor_state)
+
+
+@pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
+def test_the_actors_update_ignores_the_critic(critic_fit):
+    """Value targets a thousand times larger change the critic's fit, not one bit of the actor's update."""
+
+    def actor_after(scale: float, fit: str) -> tuple[list[torch.Tensor], float]:
+        model = collected(PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, policy_kwargs=SMALL, critic_fit=fit))
+        model.rollout_buffer.returns *= scale
+        model.train()
+        actor = [p.detach().clone() for name, p in model.policy.named_parameters() if "value" not in name]
+        return actor, model.policy.optimizer.last_trust_scale
+
+    def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
+        return all(torch.equal(x, y) for x, y in zip(a, b))
+
+    (plain, nu_plain), (scaled, nu_scaled) = actor_after(1.0, critic_fit), actor_after(1000.0, critic_fit)
+    assert same(plain, scaled) and nu_plain == nu_scaled
+    # in the joint mode the critic's gradient shares the trust region: the same change moves the actor
+    (joint_plain, nu_joint_plain), (joint_scaled, nu_joint_scaled) = actor_after(1.0, "joint"), actor_after(1000.0, "joint")
+    assert not same(joint_plain, joint_scaled) and nu_joint_scaled < nu_joint_plain
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
+def test_separate_critic_round_trip_restores_its_optimizer_and_continues_identically(algo, critic_fit, tmp_path):
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, policy_kwargs=SMALL, critic_fit=critic_fit, n_critic_epochs=2)
+    model.learn(3 * 64)
+    model.save(tmp_path / "model.zip")
+    loaded = algo.load(tmp_path / "model.zip")
+    assert loaded.critic_fit == critic_fit and type(loaded.critic_optimizer) is type(model.critic_optimizer)
+    assert_same_tensors(model.critic_optimizer.state_dict(), loaded.critic_optimizer.state_dict())
+    assert_same_tensors(model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict())
+
+    loaded.rollout_buffer = copy.deepcopy(model.rollout_buffer)
+    loaded._current_progress_remaining = model._current_progress_remaining
+    for m in (model, loaded):
+        m.set_logger(model.logger)
+        set_random_seed(3)  # numpy shuffles the batch, torch samples the Fisher's actions and ε
+        m.train()
+    assert_same_tensors(model.policy.state_dict(), loaded.policy.state_dict())
+
+
+class LinearExtractor(BaseFeaturesExtractor):
+    def __init__(self, observation_space: gym.Space) -> None:
+        super().__init__(observation_space, features_dim=4)
+        self.linear = nn.Linear(observation_space.shape[0], 4)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.linear(observations)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(critic_fit="sgd"), "invalid critic_fit='sgd'; allowed: one of \\('joint', 'kfac', 'adam'\\)"),
+        (dict(critic_learning_rate=1e-3), "invalid critic_learning_rate=0.001; allowed: None with critic_fit='joint'"),
+        (dict(n_critic_epochs=5), "invalid n_critic_epochs=5; allowed: None with critic_fit='joint'"),
+        (dict(critic_fit="adam", critic_kfac_kwargs={}), "invalid critic_kfac_kwargs=\\{\\}; allowed: None unless"),
+        (dict(critic_fit="adam", critic_learning_rate=0.0), "invalid critic_learning_rate=0.0; allowed: a finite float > 0"),
+        (dict(critic_fit="kfac", critic_learning_rate=float("inf")), "invalid critic_learning_rate=inf"),
+        (dict(critic_fit="kfac", n_critic_epochs=0), "invalid n_critic_epochs=0; allowed: an int >= 1"),
+        (dict(critic_fit="adam", critic_batch_size=1), "invalid critic_batch_size=1; allowed: an int >= 2"),
+        (dict(critic_fit="kfac", critic_kfac_kwargs=dict(dampnig=0.9)), "unknown critic_kfac_kwargs \\['dampnig'\\]"),
+        (dict(critic_fit="kfac", critic_kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0"),
+        (
+            dict(critic_fit="adam", policy_kwargs=dict(features_extractor_class=LinearExtractor)),
+            "shares no parameter with the actor; shared: \\['features_extractor.linear.weight'",
+        ),
+    ],
+)
+def test_bad_critic_settings_name_the_argument(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+
+
+def test_a_shared_extractor_is_fine_once_it_is_not_shared():
+    model = PPOKFAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=64,
+        critic_fit="adam",
+        policy_kwargs=dict(features_extractor_class=LinearExtractor, share_features_extractor=False),
+    )
+    critic = {id(p) for group in model.critic_optimizer.param_groups for p in group["params"]}
+    names = {name for name, p in model.policy.named_parameters() if id(p) in critic}
+    assert names == {
+        "vf_features_extractor.linear.weight",
+        "vf_features_extractor.linear.bias",
+        *(f"mlp_extractor.value_net.{i}.{kind}" for i in (0, 2) for kind in ("weight", "bias")),
+        "value_net.weight",
+        "value_net.bias",
+    }
+    assert not any(name.startswith(("vf_", "value_net", "mlp_extractor.value")) for name in model.policy.optimizer.factors)

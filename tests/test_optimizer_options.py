@@ -1,0 +1,160 @@
+"""Optimizer options against dense solves: a part of a model, momentum dampening, weight decay only in the
+damping, and free parameters preconditioned by the damping alone."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from sb3_kfac import KFACOptimizer
+from tests.oracles import damped_kron_solve, kfac_factors, trust_scale
+from tests.test_step import fisher_losses, grad_matrix, make_mlp, oracle_rows, weight_matrix
+
+pytestmark = pytest.mark.usefixtures("float64")
+
+
+@pytest.mark.parametrize("dampening, weight_decay_mode", [(0.0, "gradient"), (0.5, "gradient"), (0.5, "damping")])
+def test_two_optimizers_over_disjoint_parts_each_equal_a_dense_solve_on_their_own_blocks(dampening, weight_decay_mode):
+    """Each optimizer records, preconditions and trust-region-scales only its own layer; momentum dampened."""
+    torch.manual_seed(0)
+    model = make_mlp()
+    lr, damping, decay, momentum, weight_decay, kl_clip = 0.3, 1e-2, 0.8, 0.5, 1e-2, 1e-6
+    kwargs = dict(
+        lr=lr,
+        momentum=momentum,
+        stat_decay=decay,
+        damping=damping,
+        kl_clip=kl_clip,
+        weight_decay=weight_decay,
+        inv_update_freq=1,
+        dampening=dampening,
+        weight_decay_mode=weight_decay_mode,
+    )
+    first, last = model[0], model[-1]
+    optimizers = [
+        KFACOptimizer(model, params=first.parameters(), **kwargs),
+        KFACOptimizer(model, params=last.parameters(), **kwargs),
+    ]
+    assert [list(opt.factors) for opt in optimizers] == [["0"], ["2"]]
+    running: list[list[torch.Tensor]] = []
+    buffers: list[torch.Tensor | None] = [None, None]
+    for step in range(3):
+        x, targets = torch.randn(16, 4), torch.randn(16, 3)
+        for i, (inputs, grads) in enumerate(oracle_rows(model, x, targets)):
+            a_new, g_new = kfac_factors(inputs, grads)
+            if step == 0:
+                running.append([a_new, g_new])
+            else:
+                running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+        for opt in optimizers:  # each records only its own layer
+            with opt.record_curvature():
+                fisher_losses(model(x), targets).mean().backward()
+        for opt in optimizers:
+            opt.zero_grad()
+        (model(x) ** 3).mean().backward()
+        decayed = weight_decay if weight_decay_mode == "gradient" else 0.0
+        expected = []
+        for i, layer in enumerate([first, last]):
+            grad = grad_matrix(layer) + decayed * weight_matrix(layer).detach()
+            direction = damped_kron_solve(*running[i], grad, damping + weight_decay)
+            nu = trust_scale([direction], [grad], lr, kl_clip)  # this block alone
+            assert nu < 1.0, "the test must exercise the trust-region clip"
+            update = (1 - dampening) * nu * direction
+            buffers[i] = update if buffers[i] is None else momentum * buffers[i] + update
+            expected.append((weight_matrix(layer).detach() - lr * buffers[i], nu))
+        for opt in optimizers:
+            opt.step()
+        for (weights, nu), layer, opt in zip(expected, [first, last], optimizers):
+            torch.testing.assert_close(weight_matrix(layer).detach(), weights, rtol=1e-9, atol=1e-11)
+            assert opt.last_trust_scale == pytest.approx(nu, rel=1e-9)
+
+
+def test_an_optimizer_over_part_of_a_model_leaves_the_rest_untouched():
+    torch.manual_seed(1)
+    model = make_mlp()
+    opt = KFACOptimizer(model, params=model[-1].parameters(), lr=0.1)
+    before = [p.detach().clone() for p in model[0].parameters()]
+    x, targets = torch.randn(8, 4), torch.randn(8, 3)
+    with opt.record_curvature():
+        fisher_losses(model(x), targets).mean().backward()
+    opt.zero_grad()
+    model(x).pow(2).mean().backward()
+    opt.step()
+    for param, old in zip(model[0].parameters(), before):
+        torch.testing.assert_close(param.detach(), old, rtol=0, atol=0)
+        assert param not in opt.state
+    assert opt.steps == 1
+
+
+class ScaledLinear(nn.Module):
+    """A linear layer whose output is scaled by exp(s): s is a free parameter."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.linear = nn.Linear(4, 3)
+        self.log_scale = nn.Parameter(torch.full((3,), 0.1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.linear(x) * self.log_scale.exp()
+
+
+@pytest.mark.parametrize("weight_decay_mode", ["gradient", "damping"])
+def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(weight_decay_mode):
+    """The free block's direction is (∇ + wd·θ)/(λ + wd), and it counts in the trust region's sum."""
+    torch.manual_seed(2)
+    model = ScaledLinear()
+    lr, damping, weight_decay, kl_clip = 0.2, 1e-2, 1e-3, 1e-5
+    opt = KFACOptimizer(
+        model,
+        lr=lr,
+        momentum=0.0,
+        damping=damping,
+        kl_clip=kl_clip,
+        weight_decay=weight_decay,
+        inv_update_freq=1,
+        free_curvature="damping",
+        weight_decay_mode=weight_decay_mode,
+    )
+    x, targets = torch.randn(16, 4), torch.randn(16, 3)
+    # oracle factors of the linear layer: its inputs, and the per-sample gradients at its output
+    pre = model.linear(x).detach().requires_grad_()
+    (grad_pre,) = torch.autograd.grad(fisher_losses(pre * model.log_scale.exp(), targets).sum(), [pre])
+    inputs = torch.cat([x, torch.ones(16, 1)], dim=1)[:, None, :]
+    a, g = kfac_factors(inputs, grad_pre[:, None, :])
+    with opt.record_curvature():  # a plain backward: the free parameter needs no per-sample gradients here
+        fisher_losses(model(x), targets).mean().backward()
+    opt.zero_grad()
+    (model(x) ** 3).mean().backward()
+    decayed = weight_decay if weight_decay_mode == "gradient" else 0.0
+    grad_w = grad_matrix(model.linear) + decayed * weight_matrix(model.linear).detach()
+    grad_s = model.log_scale.grad[:, None] + decayed * model.log_scale.detach()[:, None]
+    directions = [damped_kron_solve(a, g, grad_w, damping + weight_decay), grad_s / (damping + weight_decay)]
+    nu = trust_scale(directions, [grad_w, grad_s], lr, kl_clip)
+    assert nu < 1.0
+    expected_w = weight_matrix(model.linear).detach() - lr * nu * directions[0]
+    expected_s = model.log_scale.detach()[:, None] - lr * nu * directions[1]
+    opt.step()
+    torch.testing.assert_close(weight_matrix(model.linear).detach(), expected_w, rtol=1e-9, atol=1e-11)
+    torch.testing.assert_close(model.log_scale.detach()[:, None], expected_s, rtol=1e-9, atol=1e-11)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(params="part"), "params holds part of Linear '0'"),
+        (dict(params="foreign"), "invalid params; allowed: trainable parameters of `model`"),
+        (dict(params="none"), "no trainable parameters"),
+        (dict(dampening=1.0), "invalid dampening=1.0; allowed: in \\[0, 1\\)"),
+        (dict(free_curvature="diagonal"), "invalid free_curvature='diagonal'; allowed: one of \\('exact', 'damping'\\)"),
+        (dict(weight_decay_mode="loss"), "invalid weight_decay_mode='loss'; allowed: one of \\('gradient', 'damping'\\)"),
+        (dict(free_curvature="damping", damping=0.0), "invalid damping=0.0; allowed: > 0 \\(or weight_decay > 0\\)"),
+    ],
+)
+def test_bad_options_name_the_parameter_and_the_allowed_values(kwargs, match):
+    model = make_mlp()
+    params = {"part": [model[0].weight], "foreign": list(make_mlp().parameters()), "none": []}
+    if "params" in kwargs:
+        kwargs = {**kwargs, "params": params[kwargs["params"]]}
+    with pytest.raises(ValueError, match=match):
+        KFACOptimizer(model, **kwargs)
