@@ -38,7 +38,7 @@ groups:
       no_reward_norm: {normalize: "{'norm_obs': True, 'norm_reward': False}"}
       time_feature: {env_wrapper: [sb3_contrib.common.wrappers.TimeFeatureWrapper]}
       previous_obs: {env_wrapper: [{gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}}]}
-  # δ = 0.01 alone: Hopper's runs are the 1M-step ones of report.yml
+  # δ = 0.01 alone: Hopper's runs are the 1M-step ones of report.yml (group trust_region_radius)
   screen_single_delta:
     algos: [ppokfac]
     envs: [Reacher-v5, HalfCheetah-v5]

@@ -1,0 +1,321 @@
+"""Turn the ablation runs (benchmarks/sweeps/ablation.yml) into docs/ablation.md and its plots.
+
+The question: which of the differences between PPOKFAC's 0.2.0 settings and the report's code base closes
+the gap to PPOSGD? Every run is read on its whole curve (the report's measure: mean return of the last 100
+training episodes, against timesteps), at a fixed budget T (the screen: 500k steps):
+
+- **AUC**: the mean of the curve over (0, T], on a grid every 10k steps: how well it learns all along;
+- **R@T/2** and **R@T**: the curve at half the budget and at the end.
+
+Each variant is compared with the 0.2.0 defaults on each environment and measure: the difference of the means
+over seeds with Welch's 95% t interval, and Welch's p-value corrected by Holm's method over the variants of
+that environment and measure (the family of one table column). The screen's rule, fixed before its runs:
+for each variant, the **gap closed** on each environment is (AUC − AUC of the defaults) / (AUC of PPOSGD −
+AUC of the defaults), 0 for the defaults and 1 for PPOSGD's level; the variants with the largest mean gap
+closed over the environments go on to the 1M-step, 5-seed stage against PPOSGD.
+
+Runs longer than T count with their first T steps: for a K-FAC run with the adapted learning rate nothing in
+a run depends on its length, so these are the steps of a run of length T. For PPOSGD, whose learning rate
+decays linearly over the run, they are the first half of a 1M-step run, the comparison that the 1M-step
+stage makes.
+
+    python benchmarks/ablation.py          # reads benchmarks/results/runs, writes docs/ablation.md + docs/ablation/*.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+import yaml
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results" / "runs"
+SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
+DOCS = ROOT / "docs"
+ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
+GRID_STEP = 10_000
+MIN_SEEDS = 3
+DEFAULTS = ("ppokfac", "default")
+PPOSGD = ("pposgd", "default")
+ALPHA = 0.05
+
+
+@dataclass
+class Runs:
+    """The finished seeds of one algorithm and variant on one environment, as curves."""
+
+    algo: str
+    variant: str
+    env: str
+    seeds: list[int] = field(default_factory=list)
+    lengths: list[int] = field(default_factory=list)
+    curves: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, mean_return)
+
+    @property
+    def n(self) -> int:
+        return len(self.seeds)
+
+    @property
+    def label(self) -> str:
+        if (self.algo, self.variant) == DEFAULTS:
+            return "PPOKFAC 0.2.0 defaults"
+        if (self.algo, self.variant) == PPOSGD:
+            return "PPOSGD"
+        return self.variant if self.algo == "ppokfac" else f"{self.algo} {self.variant}"
+
+
+def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
+    """Every finished run at least ``budget`` steps long; where a setting has runs of exactly that length, only those."""
+    found: dict[tuple[str, str, str], list[tuple[int, int, np.ndarray, np.ndarray]]] = {}
+    for summary_path in sorted(results.glob("*.json")):
+        summary = json.loads(summary_path.read_text())
+        if summary["n_timesteps"] < budget:
+            continue
+        with open(summary_path.with_suffix(".csv")) as file:
+            rows = [r for r in csv.DictReader(file) if r["mean_return"]]
+        curve = (np.array([float(r["timesteps"]) for r in rows]), np.array([float(r["mean_return"]) for r in rows]))
+        key = (summary["algo"], summary["variant"], summary["env"])
+        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], *curve))
+    settings = {}
+    for key, runs in found.items():
+        exact = [r for r in runs if r[0] == budget]
+        chosen = sorted(exact or runs, key=lambda r: r[1])
+        settings[key] = Runs(*key, [r[1] for r in chosen], [r[0] for r in chosen], [(r[2], r[3]) for r in chosen])
+    return settings
+
+
+# ------------------------------------------------------------------------------------------------------ measures
+
+
+def grid(budget: int) -> np.ndarray:
+    return np.arange(GRID_STEP, budget + 1, GRID_STEP, dtype=float)
+
+
+def measures(curve: tuple[np.ndarray, np.ndarray], budget: int) -> dict[str, float]:
+    """AUC (mean of the curve on the grid up to the budget), and the curve at half the budget and at the budget.
+
+    Before a run's first finished episodes its curve takes its first value; between rows it is interpolated.
+    """
+    timesteps, returns = curve
+    values = np.interp(grid(budget), timesteps, returns)
+    return {
+        "auc": float(values.mean()),
+        "half": float(np.interp(budget / 2, timesteps, returns)),
+        "end": float(np.interp(budget, timesteps, returns)),
+    }
+
+
+MEASURES = {"auc": "AUC", "half": "R@T/2", "end": "R@T"}
+
+
+def per_seed(runs: Runs, budget: int, measure: str) -> np.ndarray:
+    return np.array([measures(curve, budget)[measure] for curve in runs.curves])
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
+    """Mean of a − mean of b, Welch's 95% t interval of it, and Welch's two-sided p-value."""
+    difference = float(a.mean() - b.mean())
+    if a.std() == 0 and b.std() == 0:
+        return difference, difference, difference, 0.0 if difference else 1.0
+    test = stats.ttest_ind(a, b, equal_var=False)
+    low, high = test.confidence_interval(0.95)
+    return difference, float(low), float(high), float(test.pvalue)
+
+
+def holm(pvalues: list[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (family-wise error rate), in the order given."""
+    order = np.argsort(pvalues)
+    m = len(pvalues)
+    adjusted = [1.0] * m
+    running = 0.0
+    for rank, index in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * pvalues[index]))
+        adjusted[index] = running
+    return adjusted
+
+
+def gap_closed(variant: float, defaults: float, pposgd: float) -> float:
+    """0 at the defaults' value, 1 at PPOSGD's (NaN when the two do not differ)."""
+    gap = pposgd - defaults
+    return (variant - defaults) / gap if gap else math.nan
+
+
+# ---------------------------------------------------------------------------------------------------------- page
+
+
+def fmt(value: float) -> str:
+    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
+
+
+def plot(env: str, settings: list[Runs], budget: int, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    points = grid(budget)
+    for runs in settings:
+        ys = np.array([np.interp(points, *curve) for curve in runs.curves])
+        style = dict(color="black", lw=2) if (runs.algo, runs.variant) == PPOSGD else {}
+        style = dict(color="grey", lw=2, ls="--") if (runs.algo, runs.variant) == DEFAULTS else style
+        ax.plot(points, ys.mean(0), label=f"{runs.label} ({runs.n})", **style)
+    ax.set_title(f"{env}: mean over seeds")
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("mean return, last 100 episodes")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def ablation_variants(sweep_file: Path) -> set[str]:
+    """The variants of the ablation's sweep file: the family of comparisons (runs of other sweeps stay out of it)."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return {variant for group in groups.values() for variant in group.get("variants", {})}
+
+
+def screen_rows(
+    settings: dict[tuple[str, str, str], Runs], env: str, budget: int, variants: set[str]
+) -> tuple[list[Runs], list[str]]:
+    """The table of one environment: PPOSGD, the defaults, then each of ``variants`` with enough seeds."""
+    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*DEFAULTS, env))
+    if reference is None or defaults is None or reference.n < MIN_SEEDS or defaults.n < MIN_SEEDS:
+        return [], []
+    chosen = sorted(
+        (s for (algo, variant, e), s in settings.items() if algo == "ppokfac" and e == env and variant in variants),
+        key=lambda s: s.variant,
+    )
+    chosen = [s for s in chosen if s.n >= MIN_SEEDS]
+    tests = {m: [welch(per_seed(v, budget, m), per_seed(defaults, budget, m)) for v in chosen] for m in MEASURES}
+    adjusted = {m: holm([t[3] for t in tests[m]]) if tests[m] else [] for m in MEASURES}
+    header = "| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs defaults [95% CI], Holm p | ΔR@T, Holm p |"
+    lines = [header + " gap closed (AUC) |", "|---|---|---|---|---|---|---|---|"]
+    ref_auc, def_auc = per_seed(reference, budget, "auc").mean(), per_seed(defaults, budget, "auc").mean()
+    for i, runs in enumerate([reference, defaults, *chosen]):
+        auc = per_seed(runs, budget, "auc")
+        low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
+        cells = [
+            runs.label,
+            str(runs.n),
+            f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]",
+            fmt(per_seed(runs, budget, "half").mean()),
+            fmt(per_seed(runs, budget, "end").mean()),
+        ]
+        if i < 2:
+            cells += ["", "", "1" if i == 0 else "0"]
+        else:
+            d, lo, hi, _ = tests["auc"][i - 2]
+            d_end, lo_end, hi_end, _ = tests["end"][i - 2]
+            cells += [
+                f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {adjusted['auc'][i - 2]:.2f}",
+                f"{fmt(d_end)} [{fmt(lo_end)}, {fmt(hi_end)}], {adjusted['end'][i - 2]:.2f}",
+                f"{gap_closed(auc.mean(), def_auc, ref_auc):.2f}",
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return [reference, defaults, *chosen], lines + [""]
+
+
+def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Path, variants: set[str]) -> None:
+    figures = out.parent / "ablation"
+    n_runs = sum(s.n for s in settings.values() if s.env in ENVS and s.variant in variants)
+    lines = [
+        "# Ablation: what closes PPOKFAC's gap to PPOSGD",
+        "",
+        "<!-- generated by `python benchmarks/ablation.py` from benchmarks/results/runs; do not edit by hand -->",
+        "",
+        "PPOKFAC with its 0.2.0 settings (the report's, with sb3_kfac's choices where the report is silent) learns",
+        "more slowly than PPOSGD on MuJoCo ({doc}`results`). The report's code base (openai/baselines, branch",
+        "`old_acktr_cont`) differs from ours exactly where the report is silent: its critic is a separate network",
+        "fitted by its own K-FAC optimizer for 25 steps per batch, its trust region sums over the policy's",
+        "variables only, `log_std` is preconditioned by the damping alone, its momentum follows the lr·(1−m)",
+        "convention, its weight decay enters the damping only, and its GAE λ is 0.97. Each of these is a setting",
+        "here ({doc}`ppokfac`, {doc}`kfac`), and this page measures what each does.",
+        "",
+        "## How it is judged",
+        "",
+        f"- **The screen**: {budget // 1000}k steps × 3 seeds on {', '.join(ENVS)}, one change at a time from the",
+        "  0.2.0 defaults and in combination (`benchmarks/sweeps/ablation.yml`). The defaults and PPOSGD are the",
+        f"  first {budget // 1000}k steps of the 1M-step runs of {{doc}}`results` (seeds 0–2).",
+        "- **Measures**, from each run's curve (mean return of the last 100 training episodes): AUC, the mean of",
+        f"  the curve over (0, T] every {GRID_STEP // 1000}k steps; R@T/2 and R@T, the curve at half the budget and",
+        "  at its end.",
+        "- **Tests**: each variant against the defaults, the difference of the means with Welch's 95% t interval,",
+        "  and Welch's p-value corrected by Holm's method over the variants of one environment and measure.",
+        "  At 3 seeds a screen ranks; it does not prove. A tie is no evidence of equality.",
+        "- **The screen's rule** (fixed before its runs): *gap closed* = (AUC − AUC of the defaults) / (AUC of",
+        "  PPOSGD − AUC of the defaults) per environment, 0 at the defaults and 1 at PPOSGD's level; the variants",
+        "  with the largest mean over the environments go to the 1M-step, 5-seed stage against PPOSGD.",
+        "",
+        f"{n_runs} runs of the ablation's variants are in `benchmarks/results/runs` so far.",
+        "",
+    ]
+    ranking: dict[str, dict[str, float]] = {}
+    for env in ENVS:
+        rows, table = screen_rows(settings, env, budget, variants)
+        lines += [f"## {env}", ""]
+        if not rows:
+            lines += ["*(the defaults or PPOSGD have fewer than 3 seeds here)*", ""]
+            continue
+        lines += table
+        plot(env, rows, budget, figures / f"{env.split('-')[0].lower()}.png")
+        lines += [f"![{env}](ablation/{env.split('-')[0].lower()}.png)", ""]
+        ref_auc, def_auc = (per_seed(r, budget, "auc").mean() for r in rows[:2])
+        for runs in rows[2:]:
+            ranking.setdefault(runs.variant, {})[env] = gap_closed(per_seed(runs, budget, "auc").mean(), def_auc, ref_auc)
+    lines += ["## The screen's ranking", ""]
+    complete = {v: g for v, g in ranking.items() if len(g) == len(ENVS)}
+    if not complete:
+        lines += ["*(no variant has 3 seeds on every environment yet)*", ""]
+    else:
+        lines += [
+            "Gap closed on the AUC (0: the 0.2.0 defaults, 1: PPOSGD), for the variants with 3 seeds on every",
+            "environment, best first:",
+            "",
+            "| variant | " + " | ".join(ENVS) + " | mean |",
+            "|---|" + "---|" * (len(ENVS) + 1),
+        ]
+        for variant, gaps in sorted(complete.items(), key=lambda item: -np.mean(list(item[1].values()))):
+            lines.append(
+                f"| {variant} | " + " | ".join(f"{gaps[e]:.2f}" for e in ENVS) + f" | {np.mean(list(gaps.values())):.2f} |"
+            )
+        lines.append("")
+    partial = sorted(set(ranking) - set(complete))
+    if partial:
+        lines += [f"Not ranked yet (fewer than 3 seeds on some environment): {', '.join(partial)}.", ""]
+    lines += [
+        "## How to replicate",
+        "",
+        "```bash",
+        'pip install torch==2.13.0 -e ".[benchmarks]"',
+        "python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups sample_complexity trust_region_radius  # baselines",
+        "python benchmarks/sweep.py benchmarks/sweeps/ablation.yml   # resumable: finished runs are skipped",
+        "python benchmarks/ablation.py",
+        "```",
+        "",
+    ]
+    out.write_text("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", type=Path, default=RESULTS)
+    parser.add_argument("--out", type=Path, default=DOCS / "ablation.md")
+    parser.add_argument("--budget", type=int, default=500_000, help="T: the steps each run is read up to")
+    parser.add_argument("--sweep", type=Path, default=SWEEP, help="the sweep file whose variants are compared")
+    args = parser.parse_args()
+    settings = load(args.results, args.budget)
+    write_page(settings, args.budget, args.out, ablation_variants(args.sweep))
+    print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
+
+
+if __name__ == "__main__":
+    main()
