@@ -288,7 +288,8 @@ def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Pat
                 f"| {variant} | " + " | ".join(f"{gaps[e]:.2f}" for e in ENVS) + f" | {np.mean(list(gaps.values())):.2f} |"
             )
         lines.append("")
-    partial = sorted(set(ranking) - set(complete))
+    started = {v for (algo, v, env) in settings if algo == "ppokfac" and v in variants and env in ENVS}
+    partial = sorted(started - set(complete))
     if partial:
         lines += [f"Not ranked yet (fewer than 3 seeds on some environment): {', '.join(partial)}.", ""]
     lines += [

@@ -1,0 +1,80 @@
+"""The ablation page (benchmarks/ablation.py): measures read from whole curves, Holm's correction, the screen's rule."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tests.test_benchmarks import _module
+
+ablation = _module("ablation")
+
+
+def write_run(results: Path, algo: str, variant: str, env: str, seed: int, n_timesteps: int, level: float) -> None:
+    """A run whose curve rises linearly from 0 to ``level`` over its length, one row per 2048 steps."""
+    name = f"{algo}__{env}__{variant}__{n_timesteps // 1000}k__s{seed}"
+    with open(results / f"{name}.csv", "w", newline="") as file:
+        writer = csv.DictWriter(file, ["timesteps", "mean_return"])
+        writer.writeheader()
+        for t in range(2048, n_timesteps + 2048, 2048):
+            writer.writerow({"timesteps": t, "mean_return": level * t / n_timesteps})
+    summary = dict(algo=algo, variant=variant, env=env, seed=seed, n_timesteps=n_timesteps, final_return=level)
+    (results / f"{name}.json").write_text(json.dumps(summary))
+
+
+def test_measures_come_from_the_whole_curve():
+    timesteps = np.arange(2048, 500_001 + 2048, 2048, dtype=float)
+    curve = (timesteps, timesteps / 1000)  # return = thousands of steps
+    m = ablation.measures(curve, 500_000)
+    assert m["auc"] == pytest.approx(np.mean(np.arange(10, 501, 10)))  # the grid every 10k steps
+    assert m["half"] == pytest.approx(250.0)
+    assert m["end"] == pytest.approx(500.0)
+    # a 1M-step run read at 500k: its first half only
+    longer = np.arange(2048, 1_000_001 + 2048, 2048, dtype=float)
+    assert ablation.measures((longer, longer / 1000), 500_000) == pytest.approx(m)
+
+
+def test_holm_matches_the_textbook_step_down():
+    # sorted: 0.005·4 = 0.02, 0.01·3 = 0.03, 0.03·2 = 0.06, max(0.04·1, 0.06) = 0.06
+    assert ablation.holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert ablation.holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+
+
+def test_welch_is_scipy_s_unequal_variance_test():
+    a, b = np.array([1.0, 2.0, 4.0]), np.array([0.0, 0.5, 0.7, 0.2])
+    difference, low, high, p = ablation.welch(a, b)
+    test = stats.ttest_ind(a, b, equal_var=False)
+    assert difference == pytest.approx(a.mean() - b.mean())
+    assert (low, high) == pytest.approx(tuple(test.confidence_interval(0.95)))
+    assert p == pytest.approx(test.pvalue)
+
+
+def test_the_page_ranks_variants_by_the_gap_they_close(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    for env in ablation.ENVS:
+        for seed in range(3):
+            jitter = seed - 1
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)  # 1000 at 500k
+            write_run(results, "ppokfac", "default", env, seed, 1_000_000, 1000 + jitter)  # 500 at 500k
+            write_run(results, "ppokfac", "halfway", env, seed, 500_000, 750 + jitter)  # between the two
+            write_run(results, "ppokfac", "worse", env, seed, 500_000, 250 + jitter)
+            write_run(results, "ppokfac", "other_sweep", env, seed, 500_000, 5000)  # not in the ablation
+    write_run(results, "ppokfac", "unfinished", "Hopper-v5", 0, 500_000, 900)
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text("groups:\n  g:\n    variants:\n      halfway: {}\n      worse: {}\n      unfinished: {}\n")
+    out = tmp_path / "ablation.md"
+    ablation.write_page(ablation.load(results, 500_000), 500_000, out, ablation.ablation_variants(sweep_file))
+    page = out.read_text()
+    assert "other_sweep" not in page
+    ranking = page[page.index("## The screen's ranking") :]
+    assert ranking.index("| halfway | 0.50 | 0.50 | 0.50 | 0.50 |") < ranking.index(
+        "| worse | -0.50 | -0.50 | -0.50 | -0.50 |"
+    )
+    assert "Not ranked yet (fewer than 3 seeds on some environment): unfinished." in page
+    assert (tmp_path / "ablation" / "hopper.png").is_file()
