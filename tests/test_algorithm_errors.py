@@ -37,8 +37,19 @@ def test_invalid_epochs(n_epochs):
 
 
 def test_invalid_batch_size():
-    with pytest.raises(ValueError, match="invalid batch_size=1"):
+    with pytest.raises(ValueError, match="invalid batch_size=1 with normalize_advantage=True"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", batch_size=1)
+    with pytest.raises(ValueError, match="invalid batch_size=0"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", batch_size=0)
+
+
+def test_batch_size_one_without_advantage_normalization_is_accepted_as_by_sb3_ppo():
+    with pytest.warns(UserWarning, match="batch_size=1 gives every K-FAC step the curvature of one sample"):
+        model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=8, batch_size=1, normalize_advantage=False, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(8)  # 8 one-sample K-FAC steps per epoch
+    assert model.policy.optimizer.steps == 16
+    assert any(not torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])

@@ -8,8 +8,13 @@ Thresholds were set from three seeds (0, 1, 2) with these settings, mean return 
 (PPOSGD's returns at 21504 steps, the nearest measured point to its budget.) Random play scores about 22 and 8.
 """
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
 
@@ -30,3 +35,51 @@ def test_reaches_the_return_threshold(algo, env_id, budget, threshold):
     model.learn(budget)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
     assert mean_return >= threshold, f"{algo.__name__} on {env_id}: {mean_return:.1f} < {threshold} after {budget} steps"
+
+
+# The settings that docs/ablation.md screens together: the critic fitted by Adam apart from the actor, δ = 0.01,
+# log_std preconditioned by the damping alone (its exact block moves it about 100× slower than the report's code)
+COMBINED = dict(critic_fit="adam", adaptive_lr_kwargs=dict(delta=0.01), kfac_kwargs=dict(free_curvature="damping"))
+
+
+def _identity_env(kind: str) -> gym.Env:
+    return IdentityEnv(4) if kind == "discrete" else IdentityEnvBox(eps=0.5)
+
+
+@pytest.mark.parametrize(
+    "algo, task, budget, kwargs, threshold",
+    [
+        (PPOKFAC, "discrete", 3000, {}, 90),
+        (ACKTR, "discrete", 3000, {}, 90),
+        (PPOKFAC, "box", 3000, dict(n_steps=256, **COMBINED), 90),
+        (ACKTR, "box", 3500, dict(n_steps=256, **COMBINED), 85),
+    ],
+)
+def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwargs, threshold):
+    """SB3's own identity tests (test_identity.py: same envs, γ, budgets, deterministic evaluation over 20 episodes).
+
+    Seeds 0, 1, 2, evaluation return (100 is perfect): discrete, defaults: PPOKFAC 100, 100, 100; ACKTR 100, 100,
+    100 (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per update: PPOKFAC 100, 100, 100 with
+    COMBINED (72–85 with the 0.2.0 defaults, 100 with log_std's damping-only step alone); ACKTR 91.2, 93.2, 91.2
+    with COMBINED (61.8–100 without). SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults,
+    3500 steps: 84.8, 87.5, 74.0.
+    """
+    gamma = 0.4 if task == "discrete" else 0.95
+    policy_kwargs = {} if task == "discrete" else dict(net_arch=[64, 64])
+    env = DummyVecEnv([lambda: Monitor(_identity_env(task))])
+    model = algo("MlpPolicy", env, gamma=gamma, seed=0, policy_kwargs=policy_kwargs, **kwargs).learn(budget)
+    mean_return, _ = evaluate_policy(model, env, n_eval_episodes=20)
+    assert mean_return >= threshold, f"{algo.__name__} on identity ({task}): {mean_return:.1f} < {threshold}"
+
+
+@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 90), (ACKTR, 85)])
+def test_learns_cartpole_at_short_settings(algo, threshold):
+    """CartPole-v1, 256 steps per update, 10k steps, mean training return of the last 100 episodes.
+
+    Seeds 0, 1, 2 with COMBINED: PPOKFAC 100.2, 99.4, 127.6; ACKTR 92.2, 99.7, 99.4. With the 0.2.0 defaults:
+    PPOKFAC 89.7, 73.5, 89.2; ACKTR 67.8, 62.0, 76.4. SB3's PPO with 256 steps per update: 98.6, 98.7, 95.2; A2C at
+    its defaults: 126.6, 66.8, 94.6.
+    """
+    model = algo("MlpPolicy", "CartPole-v1", n_steps=256, seed=0, **COMBINED).learn(10_000)
+    mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
+    assert mean_return >= threshold, f"{algo.__name__} on CartPole-v1: {mean_return:.1f} < {threshold}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import torch
@@ -120,8 +121,20 @@ class PPOKFAC(KFACAlgorithm, PPO):
     ) -> None:
         if not isinstance(n_epochs, int) or n_epochs < 1:
             raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
-        if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 2):
+        if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
             raise ValueError(f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch) or an int >= 2")
+        if batch_size == 1:
+            # SB3's PPO accepts batches of one sample without advantage normalization: so does PPOKFAC
+            if normalize_advantage:
+                raise ValueError(
+                    "PPOKFAC: invalid batch_size=1 with normalize_advantage=True (one advantage normalizes to 0); "
+                    "allowed: None (the whole batch), an int >= 2, or 1 with normalize_advantage=False"
+                )
+            warnings.warn(
+                "PPOKFAC: batch_size=1 gives every K-FAC step the curvature of one sample; K-FAC is meant for large "
+                "batches (the default None takes the whole rollout).",
+                stacklevel=2,
+            )
         self._init_kfac(
             learning_rate,
             max_grad_norm,
