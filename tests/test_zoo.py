@@ -103,6 +103,16 @@ def test_cli_train_then_enjoy(algo, tmp_path, monkeypatch, capsys):
     assert "Episode Reward" in out  # a policy played whole episodes
 
 
+@pytest.mark.parametrize("algo", ["ppokfac", "acktr"])
+def test_the_critic_s_settings_come_through_params(algo, tmp_path):
+    params = ["critic_fit:'kfac'", "critic_kfac_kwargs:dict(damping=0.2)", "n_critic_epochs:3"]
+    main(["train", "--algo", algo, "--env", "CartPole-v1", *TINY, *params, "-f", str(tmp_path)])
+    model = CLASSES[algo].load(_run_dir(tmp_path, algo, "CartPole-v1") / "CartPole-v1.zip")
+    assert model.critic_fit == "kfac" and model.n_critic_epochs == 3
+    assert model.critic_optimizer.param_groups[0]["damping"] == 0.2
+    assert model.critic_optimizer.steps == 3 * 2  # two updates of three critic steps
+
+
 def test_console_script_and_module(tmp_path):
     """`sb3-kfac` (the console script) and `python -m sb3_kfac.zoo`, in their own processes, with subprocess envs."""
     script = Path(sys.executable).parent / "sb3-kfac"
@@ -287,6 +297,10 @@ def test_unknown_env_gets_rl_zoo3s_suggestion(tmp_path):
         (["adaptive_lr_kwargs:dict(detla=0.01)"], "unknown adaptive_lr_kwargs key 'detla' (did you mean 'delta'?)"),
         (["seed:4"], "'seed' is set by rl-zoo3's command line"),
         (["kfac_kwargs:0.1"], "kfac_kwargs must be a mapping"),
+        (
+            ["critic_fit:'kfac'", "critic_kfac_kwargs:dict(dampenig=0.9)"],
+            "unknown critic_kfac_kwargs key 'dampenig' (did you mean 'dampening'?)",
+        ),
     ],
 )
 def test_a_key_the_algorithm_does_not_accept_fails_before_anything_is_built(params, message, tmp_path):
