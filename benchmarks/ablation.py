@@ -61,6 +61,7 @@ class Runs:
     seeds: list[int] = field(default_factory=list)
     lengths: list[int] = field(default_factory=list)
     curves: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, mean_return)
+    train_times: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, seconds in train())
 
     @property
     def n(self) -> int:
@@ -77,21 +78,26 @@ class Runs:
 
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
     """Every finished run at least ``budget`` steps long; where a setting has runs of exactly that length, only those."""
-    found: dict[tuple[str, str, str], list[tuple[int, int, np.ndarray, np.ndarray]]] = {}
+    found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
         if summary["n_timesteps"] < budget:
             continue
         with open(summary_path.with_suffix(".csv")) as file:
-            rows = [r for r in csv.DictReader(file) if r["mean_return"]]
-        curve = (np.array([float(r["timesteps"]) for r in rows]), np.array([float(r["mean_return"]) for r in rows]))
+            rows = list(csv.DictReader(file))
+        scored = [r for r in rows if r["mean_return"]]
+        curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
+        timed = [r for r in rows if r.get("train_time")]
+        times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
         key = (summary["algo"], summary["variant"], summary["env"])
-        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], *curve))
+        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times))
     settings = {}
     for key, runs in found.items():
         exact = [r for r in runs if r[0] == budget]
         chosen = sorted(exact or runs, key=lambda r: r[1])
-        settings[key] = Runs(*key, [r[1] for r in chosen], [r[0] for r in chosen], [(r[2], r[3]) for r in chosen])
+        settings[key] = Runs(
+            *key, [r[1] for r in chosen], [r[0] for r in chosen], [r[2] for r in chosen], [r[3] for r in chosen]
+        )
     return settings
 
 
@@ -117,6 +123,12 @@ def measures(curve: tuple[np.ndarray, np.ndarray], budget: int) -> dict[str, flo
 
 
 MEASURES = {"auc": "AUC", "half": "R@T/2", "end": "R@T"}
+
+
+def train_time(runs: Runs, budget: int) -> float | None:
+    """Mean over seeds of the seconds spent in train() up to the budget (None where a run did not record it)."""
+    seconds = [float(np.interp(budget, t, s)) for t, s in runs.train_times if len(t)]
+    return float(np.mean(seconds)) if len(seconds) == runs.n and runs.n else None
 
 
 def per_seed(runs: Runs, budget: int, measure: str) -> np.ndarray:
@@ -293,6 +305,27 @@ def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Pat
     if partial:
         lines += [f"Not ranked yet (fewer than 3 seeds on some environment): {', '.join(partial)}.", ""]
     lines += [
+        "## Time in train()",
+        "",
+        "Seconds in `train()` over the first T steps, mean over seeds, as a fraction of PPOSGD's on the same",
+        "environment. The runs of a sweep share the machine's two cores two at a time, PPOSGD's as well: the",
+        "ratios are side by side in that sense, not a benchmark run ({doc}`benchmarks` has those).",
+        "",
+        "| setting | " + " | ".join(ENVS) + " |",
+        "|---|" + "---|" * len(ENVS),
+    ]
+    names = sorted({v for (algo, v, env) in settings if algo == "ppokfac" and (v in variants or v == "default")})
+    for variant in names:
+        cells = []
+        for env in ENVS:
+            runs, reference = settings.get(("ppokfac", variant, env)), settings.get((*PPOSGD, env))
+            mine = None if runs is None else train_time(runs, budget)
+            theirs = None if reference is None else train_time(reference, budget)
+            cells.append(f"{mine / theirs:.3f} ({runs.n})" if mine is not None and theirs and runs is not None else "—")
+        label = "PPOKFAC 0.2.0 defaults" if variant == "default" else variant
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
         "## How to replicate",
         "",
         "```bash",

@@ -22,6 +22,25 @@ groups:
         critic_fit: kfac
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping}
+  # the cost of the critic's fit: 25 K-FAC steps per batch (the reference's) make train() about 0.3 of PPOSGD's,
+  # 10 Adam epochs of 64 about 0.6; fewer K-FAC steps, and Adam on larger minibatches, cost less
+  screen_critic_steps:
+    algos: [ppokfac]
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.01+log_std_damping:
+        critic_fit: kfac
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping}
+      adam_critic_5x256+delta_0.01+log_std_damping:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 256
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping}
   # one change at a time from the 0.2.0 defaults
   screen_single:
     algos: [ppokfac]
