@@ -138,15 +138,16 @@ def per_seed(runs: Runs, budget: int, measure: str) -> np.ndarray:
 def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
     """Mean of a − mean of b, Welch's 95% t interval of it, and Welch's two-sided p-value."""
     difference = float(a.mean() - b.mean())
-    if a.std() == 0 and b.std() == 0:
-        return difference, difference, difference, 0.0 if difference else 1.0
+    if a.std() == 0 and b.std() == 0:  # Welch's test is undefined without spread
+        return difference, difference, difference, math.nan
     test = stats.ttest_ind(a, b, equal_var=False)
     low, high = test.confidence_interval(0.95)
     return difference, float(low), float(high), float(test.pvalue)
 
 
 def holm(pvalues: list[float]) -> list[float]:
-    """Holm's step-down adjusted p-values (family-wise error rate), in the order given."""
+    """Holm's step-down adjusted p-values (family-wise error rate), in the order given; an undefined p counts as 1."""
+    pvalues = [1.0 if math.isnan(p) else p for p in pvalues]
     order = np.argsort(pvalues)
     m = len(pvalues)
     adjusted = [1.0] * m
@@ -256,7 +257,7 @@ def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Pat
         "",
         f"- **The screen**: {budget // 1000}k steps × 3 seeds on {', '.join(ENVS)}, one change at a time from the",
         "  0.2.0 defaults and in combination (`benchmarks/sweeps/ablation.yml`). The defaults and PPOSGD are the",
-        f"  first {budget // 1000}k steps of the 1M-step runs of {{doc}}`results` (seeds 0–2).",
+        f"  first {budget // 1000}k steps of the 1M-step runs of {{doc}}`results`, every seed they have.",
         "- **Measures**, from each run's curve (mean return of the last 100 training episodes): AUC, the mean of",
         f"  the curve over (0, T] every {GRID_STEP // 1000}k steps; R@T/2 and R@T, the curve at half the budget and",
         "  at its end.",
@@ -290,12 +291,18 @@ def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Pat
     else:
         lines += [
             "Gap closed on the AUC (0: the 0.2.0 defaults, 1: PPOSGD), for the variants with 3 seeds on every",
-            "environment, best first:",
+            "environment, best first. A ratio of means over 3 seeds: it ranks the variants for the next stage, it does",
+            "not estimate an effect (the tables above give the intervals).",
             "",
             "| variant | " + " | ".join(ENVS) + " | mean |",
             "|---|" + "---|" * (len(ENVS) + 1),
         ]
-        for variant, gaps in sorted(complete.items(), key=lambda item: -np.mean(list(item[1].values()))):
+
+        def mean_gap(item: tuple[str, dict[str, float]]) -> float:
+            value = float(np.mean(list(item[1].values())))
+            return -value if math.isfinite(value) else math.inf  # NaN (no gap to close somewhere) last
+
+        for variant, gaps in sorted(complete.items(), key=mean_gap):
             lines.append(
                 f"| {variant} | " + " | ".join(f"{gaps[e]:.2f}" for e in ENVS) + f" | {np.mean(list(gaps.values())):.2f} |"
             )

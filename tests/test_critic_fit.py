@@ -66,9 +66,10 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
     factors = [kfac_factors(inputs1[:, None], grad1[:, None]), kfac_factors(inputs2.detach()[:, None], grad2[:, None])]
     w1_, w2_ = w1.clone().requires_grad_(), w2.clone().requires_grad_()
     v = (homogeneous(torch.tanh(homogeneous(obs) @ w1_.T)) @ w2_.T).flatten()
-    grads = torch.autograd.grad(((returns - v) ** 2).mean(), [w1_, w2_])  # no wd·θ: weight_decay_mode="damping"
+    mse_grads = torch.autograd.grad(((returns - v) ** 2).mean(), [w1_, w2_])
+    grads = [g + weight_decay * w for g, w in zip(mse_grads, [w1, w2])]  # weight_decay_mode="gradient": wd·θ too
     directions = [damped_kron_solve(a, g, grad, damping + weight_decay) for (a, g), grad in zip(factors, grads)]
-    nu = trust_scale(directions, list(grads), lr, kl_clip)
+    nu = trust_scale(directions, grads, lr, kl_clip)
     assert nu < 1.0, "the test must exercise the critic's trust region"
 
     torch.manual_seed(7)
@@ -79,7 +80,8 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
     torch.testing.assert_close(step1, lr * nu * directions[0], rtol=1e-3, atol=1e-3 * float(step1.abs().max()))
     torch.testing.assert_close(step2, lr * nu * directions[1], rtol=1e-3, atol=1e-3 * float(step2.abs().max()))
     assert critic_opt.last_trust_scale == pytest.approx(nu, rel=1e-3)
-    assert set(metrics) == {"critic_loss", "critic_explained_variance"}
+    assert set(metrics) == {"value_loss", "critic_explained_variance"}
+    assert all(p.grad is None for p in critic_opt.param_groups[0]["params"]), "the critic's gradients are spent"
     # the actor: parameters, optimizer state (momentum, factors, η) as they were
     for name, param in policy.named_parameters():
         if name in actor_before:
@@ -92,8 +94,13 @@ def test_the_actors_update_ignores_the_critic(critic_fit):
     """Value targets a thousand times larger change the critic's fit, not one bit of the actor's update."""
 
     def actor_after(scale: float, fit: str) -> tuple[list[torch.Tensor], float]:
-        model = collected(PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, policy_kwargs=SMALL, critic_fit=fit))
+        # a gradient-norm clip, and two updates: what the critic's fit leaves behind must not reach the second
+        model = PPOKFAC(
+            "MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, policy_kwargs=SMALL, critic_fit=fit, max_grad_norm=0.5
+        )
+        collected(model)
         model.rollout_buffer.returns *= scale
+        model.train()
         model.train()
         actor = [p.detach().clone() for name, p in model.policy.named_parameters() if "value" not in name]
         return actor, model.policy.optimizer.last_trust_scale
@@ -103,9 +110,9 @@ def test_the_actors_update_ignores_the_critic(critic_fit):
 
     (plain, nu_plain), (scaled, nu_scaled) = actor_after(1.0, critic_fit), actor_after(1000.0, critic_fit)
     assert same(plain, scaled) and nu_plain == nu_scaled
-    # in the joint mode the critic's gradient shares the trust region: the same change moves the actor
-    (joint_plain, nu_joint_plain), (joint_scaled, nu_joint_scaled) = actor_after(1.0, "joint"), actor_after(1000.0, "joint")
-    assert not same(joint_plain, joint_scaled) and nu_joint_scaled < nu_joint_plain
+    # in the joint mode the critic's gradient shares the clip and the trust region: the same change moves the actor
+    (joint_plain, _), (joint_scaled, _) = actor_after(1.0, "joint"), actor_after(1000.0, "joint")
+    assert not same(joint_plain, joint_scaled)
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
@@ -179,3 +186,33 @@ def test_a_shared_extractor_is_fine_once_it_is_not_shared():
         "value_net.bias",
     }
     assert not any(name.startswith(("vf_", "value_net", "mlp_extractor.value")) for name in model.policy.optimizer.factors)
+
+
+@pytest.mark.parametrize("saved, loaded", [("joint", "kfac"), ("kfac", "adam"), ("adam", "joint")])
+def test_loading_with_another_critic_fit_says_so(saved, loaded, tmp_path):
+    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=SMALL, critic_fit=saved).save(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match=f"critic was fitted with critic_fit='{saved}', this model's with '{loaded}'"):
+        PPOKFAC.load(tmp_path / "model.zip", critic_fit=loaded)
+
+
+def test_load_checks_the_critic_settings_it_is_given(tmp_path):
+    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=SMALL, critic_fit="adam").save(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match="invalid n_critic_epochs=0; allowed: an int >= 1"):
+        PPOKFAC.load(tmp_path / "model.zip", n_critic_epochs=0)
+    assert PPOKFAC.load(tmp_path / "model.zip", n_critic_epochs=3).n_critic_epochs == 3
+
+
+def test_a_batch_norm_extractor_is_split_without_touching_its_statistics():
+    class NormExtractor(LinearExtractor):
+        def __init__(self, observation_space: gym.Space) -> None:
+            super().__init__(observation_space)
+            self.norm = nn.BatchNorm1d(4)
+
+        def forward(self, observations: torch.Tensor) -> torch.Tensor:
+            return self.norm(self.linear(observations))
+
+    kwargs = dict(features_extractor_class=NormExtractor, share_features_extractor=False)
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, critic_fit="kfac", policy_kwargs=kwargs)
+    for extractor in (model.policy.pi_features_extractor, model.policy.vf_features_extractor):
+        assert extractor.norm.num_batches_tracked.item() == 0
+    model.learn(64)

@@ -20,6 +20,7 @@ groups:
         kfac_kwargs: {free_curvature: damping}
       kfac_critic+delta_0.01+log_std_damping:
         critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping}
   # the cost of the critic's fit: 25 K-FAC steps per batch (the reference's) make train() about 0.3 of PPOSGD's,
@@ -32,6 +33,7 @@ groups:
     variants:
       kfac_critic_5+delta_0.01+log_std_damping:
         critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping}
@@ -49,7 +51,7 @@ groups:
     n_timesteps: 500000
     variants:
       adam_critic: {critic_fit: adam}
-      kfac_critic: {critic_fit: kfac}
+      kfac_critic: {critic_fit: kfac, critic_kfac_kwargs: {weight_decay_mode: damping}}
       log_std_damping: {kfac_kwargs: {free_curvature: damping}}
       momentum_dampened: {kfac_kwargs: {dampening: 0.9}}
       weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping}}
@@ -77,4 +79,5 @@ groups:
         adaptive_lr_kwargs: {delta: 0.01}
       kfac_critic+delta_0.01:
         critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
         adaptive_lr_kwargs: {delta: 0.01}

@@ -51,7 +51,8 @@ class ACKTR(KFACAlgorithm, A2C):
     :param verbose: 0 none, 1 info, 2 debug
     :param seed: random seed
     :param device: the torch device (cpu, cuda, auto)
-    :param vf_fisher_coef: weight of the critic's Gauss-Newton term in the Fisher loss (≥ 0)
+    :param vf_fisher_coef: weight of the critic's Gauss-Newton term in the Fisher loss (≥ 0; with
+        ``critic_fit="joint"`` only: a critic fitted apart has its own)
     :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.002),
         ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
@@ -66,7 +67,7 @@ class ACKTR(KFACAlgorithm, A2C):
     :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 64 for "adam")
     :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"``
         only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
-        3e-4, weight_decay_mode "damping", inv_update_freq 2 (the ACKTR code's value-function optimizer)
+        3e-4, weight_decay_mode "gradient", inv_update_freq 2 (the ACKTR code's value-function optimizer)
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 

@@ -7,7 +7,8 @@ policy's KL, so it can be fitted on its own (``critic_fit``):
   sharing its steps, its learning rate and its trust region (sb3_kfac 0.2.0);
 * ``"kfac"``: a second K-FAC optimizer over the critic's parameters alone, with the Gauss-Newton Fisher of a
   unit-variance Gaussian output, fitting the value targets in whole-batch steps (the ACKTR code's critic:
-  25 steps per batch, damping 0.1, stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention);
+  25 steps per batch, damping 0.1, stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention), after
+  the actor's update (also after PPO's ``target_kl`` early stop: the critic is not the policy);
 * ``"adam"``: Adam on minibatches, as SB3's PPO and sb3-contrib's TRPO fit their critics (10 epochs of 64).
 
 The critic's parameters are those that only the value path reaches, found by differentiating both heads
@@ -31,7 +32,9 @@ from sb3_kfac.kfac import KFACOptimizer
 
 CRITIC_FITS = ("joint", "kfac", "adam")
 
-# the ACKTR code's value-function K-FAC (old_acktr_cont value_functions.py), in this optimizer's terms
+# the ACKTR code's value-function K-FAC (old_acktr_cont value_functions.py), in this optimizer's terms: its L2 term
+# is in the critic's loss and its weight decay in the damping ("gradient"); its 50 plain-SGD cold-start iterations
+# are not reproduced
 CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     dampening=0.9,
@@ -39,7 +42,7 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     damping=0.1,
     kl_clip=0.3,
     weight_decay=3e-4,
-    weight_decay_mode="damping",
+    weight_decay_mode="gradient",
     inv_update_freq=2,
     max_dense_dim=1024,
     free_curvature="exact",
@@ -65,17 +68,12 @@ def split_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], lis
     """
     obs, _ = policy.obs_to_tensor(policy.observation_space.sample())
     trainable = [p for p in policy.parameters() if p.requires_grad]
-    with torch.enable_grad():
-        distribution = policy.get_distribution(obs)
-        actor_out = distribution.distribution if hasattr(distribution, "distribution") else None
-        if isinstance(actor_out, torch.distributions.Categorical):
-            head = actor_out.logits.sum()
-        elif isinstance(actor_out, torch.distributions.Normal):
-            head = actor_out.loc.sum() + actor_out.scale.sum()
-        else:  # MultiCategorical, Bernoulli and others: a log-probability reaches every parameter of the head
-            head = distribution.log_prob(distribution.sample().detach()).sum()
-        actor_grads = torch.autograd.grad(head, trainable, allow_unused=True)
-        critic_grads = torch.autograd.grad(policy.predict_values(obs).sum(), trainable, allow_unused=True)
+    training = policy.training
+    policy.set_training_mode(False)  # one sample: batch norm must use (and keep) its running statistics
+    try:
+        actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
+    finally:
+        policy.set_training_mode(training)
     actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
     critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
     shared = [name for name, p in policy.named_parameters() if id(p) in actor_ids & critic_ids]
@@ -88,6 +86,24 @@ def split_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], lis
     # a parameter neither head reaches (an unused layer) is the actor's: its optimizer skips what gets no gradient
     critic = [p for p in trainable if id(p) in critic_ids]
     return [p for p in trainable if id(p) not in critic_ids], critic
+
+
+def _head_gradients(
+    policy: ActorCriticPolicy, obs: Any, trainable: list[nn.Parameter]
+) -> tuple[tuple[Tensor | None, ...], tuple[Tensor | None, ...]]:
+    """The gradients of a function of the action distribution's parameters, and of the values (None: unreached)."""
+    with torch.enable_grad():
+        distribution = policy.get_distribution(obs)
+        actor_out = distribution.distribution if hasattr(distribution, "distribution") else None
+        if isinstance(actor_out, torch.distributions.Categorical):
+            head = actor_out.logits.sum()
+        elif isinstance(actor_out, torch.distributions.Normal):
+            head = actor_out.loc.sum() + actor_out.scale.sum()
+        else:  # MultiCategorical, Bernoulli and others: a log-probability reaches every parameter of the head
+            head = distribution.log_prob(distribution.sample().detach()).sum()
+        actor_grads = torch.autograd.grad(head, trainable, allow_unused=True)
+        critic_grads = torch.autograd.grad(policy.predict_values(obs).sum(), trainable, allow_unused=True)
+    return actor_grads, critic_grads
 
 
 def make_critic_optimizer(
@@ -121,11 +137,13 @@ def fit_critic(
     :param n_epochs: passes over the rollout
     :param batch_size: samples per step (None: the whole rollout)
     :param value_loss: the loss of the values of a batch
-    :return: the mean value loss over the steps, and the explained variance of the fitted critic on the batch
+    :return: the mean value loss over the steps (``value_loss``, SB3's key) and the explained variance of the fitted
+        critic on the batch
     """
     losses = []
     kfac = isinstance(optimizer, KFACOptimizer)
     params = [p for group in optimizer.param_groups for p in group["params"]]
+    free = [h.params[0] for h in optimizer.registration.free_helpers] if isinstance(optimizer, KFACOptimizer) else []
     for _ in range(n_epochs):
         for batch in [whole] if batch_size is None else rollout_buffer.get(batch_size):
             if isinstance(optimizer, KFACOptimizer):
@@ -134,7 +152,11 @@ def fit_critic(
                     with torch.no_grad():
                         noisy = values + torch.randn_like(values)
                     # the Gauss-Newton matrix of a unit-variance Gaussian output model of the values
-                    curvature.backward((values - noisy).pow(2).mean(), retain_graph=True)
+                    fisher_losses = (values - noisy).pow(2)
+                    if free:  # a critic's own free parameters (a norm layer's scale) need per-sample gradients
+                        curvature.backward_per_sample(fisher_losses, retain_graph=True, params=free)
+                    else:
+                        curvature.backward(fisher_losses.mean(), retain_graph=True)
             else:
                 values = policy.predict_values(batch.observations).flatten()
             loss = value_loss(batch, values)
@@ -144,9 +166,11 @@ def fit_critic(
                 torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)
             optimizer.step()
             losses.append(loss.item())
+    # the critic's gradients are spent: none may reach the actor's step (its gradient clipping, say)
+    optimizer.zero_grad(set_to_none=True)
     with torch.no_grad():
         fitted = policy.predict_values(whole.observations).flatten()
     return {
-        "critic_loss": float(np.mean(losses)),
+        "value_loss": float(np.mean(losses)),
         "critic_explained_variance": float(explained_variance(fitted.cpu().numpy(), whole.returns.cpu().numpy())),
     }

@@ -101,7 +101,8 @@ def kfac_step(
     optimizer.zero_grad()
     loss.backward()
     if max_grad_norm is not None:
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), max_grad_norm)
+        # the optimizer's own parameters: a critic fitted apart has gradients of its own
+        torch.nn.utils.clip_grad_norm_([p for group in optimizer.param_groups for p in group["params"]], max_grad_norm)
     optimizer.step()
     return metrics
 
@@ -216,28 +217,35 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 critic_kfac_kwargs is None,
                 "None unless critic_fit='kfac'",
             )
-        default_lr, default_epochs, default_batch = CRITIC_FIT_DEFAULTS.get(critic_fit, (0.0, 0, None))
-        lr = default_lr if critic_learning_rate is None else critic_learning_rate
-        epochs = default_epochs if n_critic_epochs is None else n_critic_epochs
-        batch = default_batch if critic_batch_size is None else critic_batch_size
-        if critic_fit != "joint":
-            ok_lr = isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0
-            _check(
-                algorithm, "critic_learning_rate", critic_learning_rate, ok_lr, "a finite float > 0 (None: the fit's default)"
-            )
-            ok_epochs = isinstance(epochs, int) and epochs >= 1
-            _check(algorithm, "n_critic_epochs", n_critic_epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
-            ok_batch = batch is None or (isinstance(batch, int) and batch >= 2)
-            _check(algorithm, "critic_batch_size", critic_batch_size, ok_batch, "an int >= 2 (None: the fit's default)")
         self.critic_fit = critic_fit
-        self.critic_learning_rate = float(lr)
-        self.n_critic_epochs = epochs
-        self.critic_batch_size = batch
+        self.critic_learning_rate = critic_learning_rate  # type: ignore[assignment]
+        self.n_critic_epochs = n_critic_epochs  # type: ignore[assignment]
+        self.critic_batch_size = critic_batch_size
         kwargs = _known_keys(
             algorithm, "critic_kfac_kwargs", critic_kfac_kwargs, CRITIC_KFAC_DEFAULTS, "`critic_learning_rate`"
         )
         self.critic_kfac_kwargs = {**CRITIC_KFAC_DEFAULTS, **kwargs}
         self.critic_optimizer = None
+        self._resolve_critic(algorithm)
+
+    def _resolve_critic(self, algorithm: str) -> None:
+        """The critic's settings left at None get the fit's defaults; all are checked (again after load())."""
+        if self.critic_fit == "joint":
+            return
+        default_lr, default_epochs, default_batch = CRITIC_FIT_DEFAULTS[self.critic_fit]
+        if self.critic_learning_rate is None:
+            self.critic_learning_rate = default_lr
+        if self.n_critic_epochs is None:
+            self.n_critic_epochs = default_epochs
+        if self.critic_batch_size is None:
+            self.critic_batch_size = default_batch
+        lr, epochs, batch = self.critic_learning_rate, self.n_critic_epochs, self.critic_batch_size
+        ok_lr = isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0
+        _check(algorithm, "critic_learning_rate", lr, ok_lr, "a finite float > 0 (None: the fit's default)")
+        ok_epochs = isinstance(epochs, int) and epochs >= 1
+        _check(algorithm, "n_critic_epochs", epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
+        ok_batch = batch is None or (isinstance(batch, int) and batch >= 2)
+        _check(algorithm, "critic_batch_size", batch, ok_batch, "an int >= 2 (None: the fit's default)")
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -252,6 +260,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if self.critic_fit == "joint":
                 self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
                 return
+            self._resolve_critic(algorithm)
             actor, critic = split_parameters(self.policy)
             self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), params=actor, **self.kfac_kwargs)
             self.critic_optimizer = make_critic_optimizer(
@@ -259,6 +268,17 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             )
         except ValueError as error:
             raise ValueError(f"{algorithm}: {error}") from error
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: torch.device | str = "auto") -> None:
+        if isinstance(load_path_or_dict, dict) and exact_match and "policy" in load_path_or_dict:
+            saved = load_path_or_dict.get("critic_optimizer")
+            saved_fit = "joint" if saved is None else "kfac" if "kfac" in saved else "adam"
+            if saved_fit != self.critic_fit:
+                raise ValueError(
+                    f"{type(self).__name__}: the saved model's critic was fitted with critic_fit={saved_fit!r}, this "
+                    f"model's with {self.critic_fit!r}; load it with the critic_fit it was saved with"
+                )
+        super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, tensors = super()._get_torch_save_params()
@@ -306,6 +326,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             # SB3 policies reuse one Distribution object: the copy keeps the old distribution's tensors
             old_distribution = copy.copy(self.policy.get_distribution(whole.observations))
 
+        # a critic fitted apart is not in the actor's optimizer: its Gauss-Newton term would record nothing
+        vf_fisher_coef = self.vf_fisher_coef if self.critic_fit == "joint" else 0.0
         metrics: dict[str, list[float]] = {}
         stepped = 0
         stop = False
@@ -314,7 +336,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             # gets in the Fisher loss) is the same in every epoch and in ACKTR
             batches = [whole] if batch_size is None else self.rollout_buffer.get(batch_size)
             for batch in batches:
-                step_metrics = kfac_step(self.policy, optimizer, batch, training_loss, self.vf_fisher_coef, self.max_grad_norm)
+                step_metrics = kfac_step(self.policy, optimizer, batch, training_loss, vf_fisher_coef, self.max_grad_norm)
                 if step_metrics is None:
                     stop = True
                     break

@@ -267,6 +267,8 @@ class KFACOptimizer(Optimizer):
             if not all(isinstance(p, torch.Tensor) and id(p) in in_model for p in owned):
                 raise ValueError("KFACOptimizer: invalid params; allowed: trainable parameters of `model`")
             owned = list({id(p): p for p in owned}.values())
+            if not owned:
+                raise ValueError("KFACOptimizer: invalid params: empty; allowed: trainable parameters of `model`")
         if not owned:
             raise ValueError("KFACOptimizer: model has no trainable parameters (allowed: a model with at least one)")
         defaults = dict(
