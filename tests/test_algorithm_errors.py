@@ -23,6 +23,17 @@ from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
         (dict(adaptive_lr_kwargs=dict(factor=0.5)), "factor"),
         (dict(kfac_kwargs=dict(damping=-1.0)), "damping"),
         (dict(kfac_kwargs=dict(kl_clip=0.0)), "kl_clip"),
+        (dict(learning_rate=float("inf")), "learning_rate"),
+        (dict(learning_rate=float("nan")), "learning_rate"),
+        (dict(learning_rate=lambda progress: float("inf")), "learning_rate"),
+        (dict(ent_coef=float("nan")), "ent_coef"),
+        (dict(vf_coef=float("inf")), "vf_coef"),
+        (dict(vf_coef=-1.0), "vf_coef"),
+        (dict(vf_fisher_coef=float("inf")), "vf_fisher_coef"),
+        (dict(kfac_kwargs=dict(damping=float("inf"))), "damping"),
+        (dict(kfac_kwargs=dict(weight_decay=float("nan"))), "weight_decay"),
+        (dict(kfac_kwargs=dict(damping=0.0, weight_decay=0.0)), "kfac_kwargs damping"),
+        (dict(critic_fit="kfac", critic_kfac_kwargs=dict(damping=0.0, weight_decay=0.0)), "critic_kfac_kwargs damping"),
     ],
 )
 def test_invalid_values_name_the_argument(algo, kwargs, name):
@@ -112,3 +123,9 @@ def test_max_grad_norm_clips_the_gradient_before_preconditioning():
     model.learn(128)
     assert len(norms) == 4
     assert max(norms) <= 1e-3 * (1 + 1e-5)
+
+
+@pytest.mark.parametrize("learning_rate", [2.0, 1e-9])
+def test_a_learning_rate_outside_the_kl_rule_s_bounds_is_told(learning_rate):
+    with pytest.warns(UserWarning, match=rf"learning_rate={learning_rate} is outside the KL rule's \[min_lr, max_lr\]"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, learning_rate=learning_rate)

@@ -22,6 +22,11 @@ from sb3_kfac import KFACOptimizer
         (dict(momentum=1.0), "momentum"),
         (dict(weight_decay=-1.0), "weight_decay"),
         (dict(max_dense_dim=0), "max_dense_dim"),
+        (dict(lr=float("inf")), "lr"),
+        (dict(lr=float("nan")), "lr"),
+        (dict(damping=float("inf")), "damping"),
+        (dict(kl_clip=float("inf")), "kl_clip"),
+        (dict(weight_decay=float("inf")), "weight_decay"),
     ],
 )
 def test_invalid_hyperparameters_name_the_parameter_and_range(kwargs, name):

@@ -160,12 +160,21 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         algorithm = type(self).__name__
         self._init_critic(algorithm, critic_fit, critic_learning_rate, n_critic_epochs, critic_batch_size, critic_kfac_kwargs)
         if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
-            _check(algorithm, "learning_rate", learning_rate, False, "a float > 0 or a schedule")
+            _check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
         if callable(learning_rate):
             initial = learning_rate(1.0)
-            _check(algorithm, "learning_rate", f"a schedule starting at {initial}", initial > 0, "a schedule starting > 0")
+            ok = _finite(initial) and initial > 0
+            _check(
+                algorithm,
+                "learning_rate",
+                f"a schedule starting at {initial}",
+                ok,
+                "a schedule starting at a finite value > 0",
+            )
         else:
-            _check(algorithm, "learning_rate", learning_rate, learning_rate > 0, "> 0 (or a schedule)")
+            ok = _finite(learning_rate) and learning_rate > 0
+            _check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
+            initial = learning_rate
         # rl-zoo3 wraps a float learning rate in ConstantSchedule: that is not a schedule to warn about
         if callable(learning_rate) and not isinstance(learning_rate, ConstantSchedule) and adaptive_lr:
             warnings.warn(
@@ -174,10 +183,24 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 stacklevel=3,
             )
         _check(algorithm, "max_grad_norm", max_grad_norm, max_grad_norm is None or max_grad_norm > 0, "None or > 0")
-        _check(algorithm, "vf_fisher_coef", vf_fisher_coef, vf_fisher_coef >= 0, ">= 0")
+        _check(
+            algorithm, "vf_fisher_coef", vf_fisher_coef, _finite(vf_fisher_coef) and vf_fisher_coef >= 0, "a finite float >= 0"
+        )
         kfac_kwargs = _known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
+        for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
+            damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
+            # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
+            # other bad values are the optimizer's to name
+            if damping == 0 and weight_decay == 0:
+                _check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
         adaptive_lr_kwargs = dict(adaptive_lr_kwargs or {})
-        KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
+        adaptive = KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
+        if adaptive_lr and not adaptive.min_lr <= initial <= adaptive.max_lr:
+            warnings.warn(
+                f"{algorithm}: learning_rate={initial} is outside the KL rule's [min_lr, max_lr] = [{adaptive.min_lr}, "
+                f"{adaptive.max_lr}] (adaptive_lr_kwargs): the first adaptation brings it inside.",
+                stacklevel=3,
+            )
         for key in ("optimizer_class", "optimizer_kwargs"):
             if policy_kwargs and key in policy_kwargs:
                 warnings.warn(
@@ -248,8 +271,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         _check(algorithm, "critic_batch_size", batch, ok_batch, "an int >= 2 (None: the fit's default)")
 
     def _setup_model(self) -> None:
-        super()._setup_model()
         algorithm = type(self).__name__
+        ent_coef, vf_coef = self.ent_coef, self.vf_coef  # type: ignore[attr-defined]
+        _check(algorithm, "ent_coef", ent_coef, _finite(ent_coef), "a finite float")
+        _check(algorithm, "vf_coef", vf_coef, _finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
+        super()._setup_model()
         if not isinstance(self.policy, ActorCriticPolicy):
             raise ValueError(
                 f"{algorithm}: the policy must be an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
@@ -395,6 +421,10 @@ def _known_keys(algorithm: str, name: str, kwargs: dict[str, Any] | None, defaul
             f"{algorithm}: unknown {name} {sorted(unknown)}; allowed: {sorted(defaults)} (the learning rate is {lr})"
         )
     return kwargs
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _check(algorithm: str, name: str, value: Any, ok: bool, allowed: str) -> None:

@@ -245,12 +245,12 @@ class KFACOptimizer(Optimizer):
     ) -> None:
         if not isinstance(model, nn.Module):
             raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
-        _check("lr", lr, lr >= 0, ">= 0")
+        _check("lr", lr, _finite(lr) and lr >= 0, "a finite float >= 0")
         _check("momentum", momentum, 0 <= momentum < 1, "in [0, 1)")
         _check("stat_decay", stat_decay, 0 <= stat_decay < 1, "in [0, 1)")
-        _check("damping", damping, damping >= 0, ">= 0")
-        _check("kl_clip", kl_clip, kl_clip is None or kl_clip > 0, "> 0 or None")
-        _check("weight_decay", weight_decay, weight_decay >= 0, ">= 0")
+        _check("damping", damping, _finite(damping) and damping >= 0, "a finite float >= 0")
+        _check("kl_clip", kl_clip, kl_clip is None or (_finite(kl_clip) and kl_clip > 0), "a finite float > 0 or None")
+        _check("weight_decay", weight_decay, _finite(weight_decay) and weight_decay >= 0, "a finite float >= 0")
         _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
         _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
         _check("dampening", dampening, 0 <= dampening < 1, "in [0, 1)")
@@ -530,6 +530,10 @@ def _all_finite(groups: list[list[Tensor]]) -> list[bool]:
     """
     sums = torch.stack([torch.stack([t.sum() for t in group]).sum() for group in groups])
     return torch.isfinite(sums).tolist()
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
