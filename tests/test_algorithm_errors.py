@@ -2,8 +2,10 @@
 
 import warnings
 
+import numpy as np
 import pytest
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
@@ -129,3 +131,21 @@ def test_max_grad_norm_clips_the_gradient_before_preconditioning():
 def test_a_learning_rate_outside_the_kl_rule_s_bounds_is_told(learning_rate):
     with pytest.warns(UserWarning, match=rf"learning_rate={learning_rate} is outside the KL rule's \[min_lr, max_lr\]"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, learning_rate=learning_rate)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
+    class PoisonedAdvantages(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.model.rollout_buffer.advantages[:] = np.nan  # every gradient is NaN from here on
+
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=16, seed=0)
+    model.learn(16)  # one good update first
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    with pytest.raises(RuntimeError, match=r"every K-FAC step of the last 10 updates was skipped \(non-finite gradient"):
+        model.learn(16 * 20, callback=PoisonedAdvantages(), reset_num_timesteps=False)
+    assert model.num_timesteps == 16 * 11  # it stopped at the tenth poisoned update, not at the end
+    assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))

@@ -61,6 +61,10 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     weight_decay_mode="gradient",
 )
 
+# updates in a row whose every K-FAC step was skipped before training stops with an error instead of running on
+# unchanged (a NaN reward that poisoned the normalization, an eigendecomposition that always fails)
+MAX_SKIPPED_UPDATES = 10
+
 # the training loss of one batch: (batch, distribution, values) -> (loss, metrics to log), or None to stop
 # the update before this step (PPO's ``target_kl`` early stopping)
 TrainingLoss = Callable[[Any, Distribution, Tensor], "tuple[Tensor, dict[str, float]] | None"]
@@ -213,6 +217,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.adaptive_lr_kwargs = adaptive_lr_kwargs
         self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
         self.kl_after_update = None
+        self.skipped_updates = 0  # updates in a row that took no step
 
     def _init_critic(
         self,
@@ -387,6 +392,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.logger.record(f"train/{key}", value)
 
         took_a_step = optimizer.skipped_steps - skipped_before < stepped
+        self.skipped_updates = 0 if took_a_step or not stepped else self.skipped_updates + 1
+        if self.skipped_updates >= MAX_SKIPPED_UPDATES:
+            raise RuntimeError(
+                f"{type(self).__name__}: every K-FAC step of the last {self.skipped_updates} updates was skipped "
+                f"({optimizer.last_skip_reason}): the parameters have not changed since. Training stops instead of "
+                "running on unchanged; look for NaN or inf in the rewards and observations (and in VecNormalize's "
+                "statistics), or for settings that make every step non-finite."
+            )
         with torch.no_grad():
             self.kl_after_update = (
                 mean_kl(old_distribution, self.policy.get_distribution(whole.observations)) if took_a_step else None

@@ -291,6 +291,7 @@ class KFACOptimizer(Optimizer):
         self.eigh_failures = 0
         self.rejected_statistics = 0
         self.last_trust_scale = 1.0  # ν of the last step, for logging
+        self.last_skip_reason: str | None = None  # why the last skipped step was skipped
         self._recorder: CurvatureRecorder | None = None
         hook = _ForwardHook(self)
         for helper in self.registration.module_helpers:
@@ -482,6 +483,7 @@ class KFACOptimizer(Optimizer):
 
     def _skip(self, reason: str) -> None:
         self.skipped_steps += 1
+        self.last_skip_reason = reason
         logger.warning("KFACOptimizer: step skipped (%s); parameters unchanged", reason)
         return None
 
