@@ -149,3 +149,17 @@ def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
         model.learn(16 * 20, callback=PoisonedAdvantages(), reset_num_timesteps=False)
     assert model.num_timesteps == 16 * 11  # it stopped at the tenth poisoned update, not at the end
     assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
+
+
+def test_observations_whose_curvature_is_never_finite_stop_training_with_the_reason():
+    """Observations ×1e30 from the start: A = mean x xᵀ overflows at every recording, so no step is ever taken."""
+    import gymnasium as gym
+    from gymnasium.wrappers import TransformObservation
+
+    env = gym.make("Pendulum-v1")
+    space = gym.spaces.Box(-np.inf, np.inf, env.observation_space.shape, np.float32)
+    env = TransformObservation(env, lambda obs: (obs * 1e30).astype(np.float32), space)
+    model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0)
+    with pytest.raises(RuntimeError, match="no finite curvature recorded yet for 'mlp_extractor.policy_net.0'"):
+        model.learn(16 * 20)
+    assert model.num_timesteps == 16 * 10

@@ -137,3 +137,25 @@ def test_failed_first_eigendecomposition_skips_the_step(monkeypatch):
     assert opt.skipped_steps == 1 and opt.eigh_failures >= 1
     for p, q in zip(model.parameters(), before):
         assert torch.equal(p.detach(), q)
+
+
+def test_a_first_recording_that_is_not_finite_skips_the_step_instead_of_failing():
+    model = nn.Linear(3, 2)
+    opt = KFACOptimizer(model)
+    x = torch.full((4, 3), 1e30)  # A = mean x xᵀ overflows
+    with opt.record_curvature():
+        model(x).pow(2).mean().backward()
+    assert opt.rejected_statistics == 1
+    before = [p.detach().clone() for p in model.parameters()]
+    opt.zero_grad()
+    model(torch.randn(4, 3)).sum().backward()
+    opt.step()
+    assert opt.skipped_steps == 1 and "no finite curvature recorded yet for 'Linear'" in opt.last_skip_reason
+    assert all(torch.equal(a, p) for a, p in zip(before, model.parameters()))
+    # a finite recording later: steps resume
+    with opt.record_curvature():
+        model(torch.randn(4, 3)).pow(2).mean().backward()
+    opt.zero_grad()
+    model(torch.randn(4, 3)).sum().backward()
+    opt.step()
+    assert opt.steps == 1

@@ -292,6 +292,7 @@ class KFACOptimizer(Optimizer):
         self.rejected_statistics = 0
         self.last_trust_scale = 1.0  # ν of the last step, for logging
         self.last_skip_reason: str | None = None  # why the last skipped step was skipped
+        self._rejected_blocks: set[str] = set()  # blocks that had non-finite statistics rejected
         self._recorder: CurvatureRecorder | None = None
         hook = _ForwardHook(self)
         for helper in self.registration.module_helpers:
@@ -361,6 +362,7 @@ class KFACOptimizer(Optimizer):
         for (name, (a_new, g_new)), ok in zip(stats.items(), finite):
             if not ok:
                 self.rejected_statistics += 1
+                self._rejected_blocks.add(name)
                 logger.warning("KFACOptimizer: non-finite curvature statistics for '%s' rejected", name)
                 continue
             a, g = self.factors[name]
@@ -393,6 +395,11 @@ class KFACOptimizer(Optimizer):
             if grad is not None:
                 blocks.append((helper, grad))
         if not blocks:
+            return loss
+        # a block whose every recording so far was rejected as non-finite has no curvature to step with yet
+        missing = [h.name for h, _ in blocks if not self._damping_only(h) and self.factors[h.name][1].value is None]
+        if missing:
+            self._skip(f"no finite curvature recorded yet for '{missing[0]}': its statistics were non-finite")
             return loss
         if not self._refresh_eigenbases([h for h, _ in blocks if not self._damping_only(h)]):
             self._skip("no eigendecomposition available yet")
@@ -450,7 +457,11 @@ class KFACOptimizer(Optimizer):
     def _gradient_matrix(self, helper: LayerHelper, weight_decay: float) -> Tensor | None:
         if all(p.grad is None for p in helper.params):
             return None
-        if self.factors[helper.name][1].value is None and not self._damping_only(helper):
+        if (
+            self.factors[helper.name][1].value is None
+            and not self._damping_only(helper)
+            and helper.name not in self._rejected_blocks
+        ):
             raise RuntimeError(
                 f"KFACOptimizer.step(): no curvature recorded for '{helper.name}'. Run the Fisher loss's forward and "
                 "backward inside `with optimizer.record_curvature() as curvature:` before step()"
