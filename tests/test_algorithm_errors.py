@@ -163,3 +163,26 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
     with pytest.raises(RuntimeError, match="no finite curvature recorded yet for 'mlp_extractor.policy_net.0'"):
         model.learn(16 * 20)
     assert model.num_timesteps == 16 * 10
+
+
+def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it():
+    """One NaN reward makes VecNormalize's return variance NaN for good: every later update would do nothing."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    class NanRewardAt(gym.Wrapper):
+        def __init__(self, env: gym.Env, at: int) -> None:
+            super().__init__(env)
+            self.at, self.count = at, 0
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.count += 1
+            return obs, float("nan") if self.count == self.at else reward, terminated, truncated, info
+
+    env = VecNormalize(DummyVecEnv([lambda: NanRewardAt(gym.make("Pendulum-v1"), at=40)]))
+    model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0)
+    with pytest.raises(RuntimeError, match="VecNormalize"):
+        model.learn(16 * 30)
+    assert model.num_timesteps == 16 * 12  # updates 3 to 12 were all skipped: the poisoned rollout is the third
+    assert all(torch.isfinite(p).all() for p in model.policy.parameters())
