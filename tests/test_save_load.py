@@ -110,3 +110,27 @@ def test_a_numerical_failure_never_reaches_the_parameters_or_the_file(tmp_path, 
     for name, (a, g) in loaded.policy.optimizer.factors.items():
         for factor in (a, g):
             assert factor.value is None or torch.isfinite(factor.value).all(), name
+
+
+@pytest.mark.parametrize(
+    "algo, sb3_class, kwargs",
+    [(PPOKFAC, "PPO", {}), (PPOKFAC, "PPO", dict(critic_fit="adam")), (ACKTR, "A2C", dict(critic_fit="kfac"))],
+)
+def test_save_sb3_writes_a_zip_that_plain_sb3_loads_predicts_and_trains(algo, sb3_class, kwargs, tmp_path):
+    import stable_baselines3
+
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **kwargs)
+    model.learn(128)
+    # SB3's own load of an sb3_kfac zip fails (the K-FAC optimizer state is not Adam's): hence save_sb3
+    model.save(tmp_path / "kfac.zip")
+    with pytest.raises((KeyError, ValueError)):
+        getattr(stable_baselines3, sb3_class).load(tmp_path / "kfac.zip")
+    model.save_sb3(tmp_path / "plain.zip", learning_rate=1e-4)
+    plain = getattr(stable_baselines3, sb3_class).load(tmp_path / "plain.zip", env=model.get_env())
+    assert type(plain).__name__ == sb3_class and not hasattr(plain, "kfac_kwargs")
+    assert isinstance(plain.policy.optimizer, torch.optim.Adam)
+    assert_same_tensors(model.policy.state_dict(), plain.policy.state_dict())
+    obs = np.stack([model.observation_space.sample() for _ in range(8)])
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], plain.predict(obs, deterministic=True)[0])
+    plain.learn(128)  # and SB3 trains it, at the learning rate given
+    assert plain.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)

@@ -17,7 +17,9 @@ and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_e
 from __future__ import annotations
 
 import copy
+import io
 import math
+import pathlib
 import warnings
 from collections.abc import Callable
 from typing import Any
@@ -31,8 +33,9 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.distributions import Distribution, kl_divergence, sum_independent_dims
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.type_aliases import MaybeCallback
-from stable_baselines3.common.utils import ConstantSchedule, explained_variance
+from stable_baselines3.common.save_util import save_to_zip_file
+from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
+from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, explained_variance
 from torch import Tensor
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
@@ -59,6 +62,21 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     dampening=0.0,
     free_curvature="exact",
     weight_decay_mode="gradient",
+)
+
+# what KFACAlgorithm adds to SB3's PPO and A2C: left out of a zip for plain SB3 (save_sb3)
+_OWN_SETTINGS = (
+    "vf_fisher_coef",
+    "adaptive_lr",
+    "adaptive_lr_kwargs",
+    "kfac_kwargs",
+    "kl_after_update",
+    "skipped_updates",
+    "critic_fit",
+    "critic_learning_rate",
+    "n_critic_epochs",
+    "critic_batch_size",
+    "critic_kfac_kwargs",
 )
 
 # updates in a row whose every K-FAC step was skipped before training stops with an error instead of running on
@@ -317,6 +335,33 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "critic_optimizer"]
+
+    def save_sb3(self, path: str | pathlib.Path | io.BufferedIOBase, learning_rate: float | Schedule = 3e-4) -> None:
+        """Save the model as a zip that plain SB3 opens: ``PPO.load`` (PPOKFAC) or ``A2C.load`` (ACKTR).
+
+        For sharing a trained policy with someone who has SB3 without sb3_kfac: the zip holds the policy and
+        the settings SB3's algorithm knows, with a fresh Adam state as SB3 builds it; the K-FAC state, the
+        separate critic's optimizer and sb3_kfac's own settings stay out. To resume training with K-FAC, save
+        with :meth:`save` instead.
+
+        :param path: where to write the zip (as :meth:`save`)
+        :param learning_rate: the learning rate the exported model trains with under SB3 (its Adam's: K-FAC's η,
+            adapted by the KL rule, means something else); a float or a schedule, as SB3 takes it
+        """
+        data = self.__dict__.copy()
+        for name in {*self._excluded_save_params(), "policy", *_OWN_SETTINGS}:
+            data.pop(name, None)
+        if data.get("batch_size", 0) is None:  # PPOKFAC's whole batch; SB3's PPO wants a size
+            data["batch_size"] = self.n_steps * self.n_envs  # type: ignore[attr-defined]
+        if data.get("max_grad_norm", 0) is None:  # no clipping, in the number SB3's clip wants
+            data["max_grad_norm"] = math.inf
+        data["learning_rate"] = learning_rate
+        data["lr_schedule"] = FloatSchedule(learning_rate)
+        policy = self.policy
+        adam = policy.optimizer_class(  # type: ignore[call-arg]
+            policy.parameters(), lr=data["lr_schedule"](1.0), **policy.optimizer_kwargs
+        )
+        save_to_zip_file(path, data=data, params={"policy": policy.state_dict(), "policy.optimizer": adam.state_dict()})
 
     @property
     def joint_vf_coef(self) -> float:
