@@ -1,5 +1,6 @@
 """Bad input to the algorithms: a ValueError naming the argument, or a warning for what K-FAC does not use."""
 
+import re
 import warnings
 
 import numpy as np
@@ -67,8 +68,34 @@ def test_batch_size_one_without_advantage_normalization_is_accepted_as_by_sb3_pp
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
 def test_unknown_kfac_kwargs_name_the_allowed_ones(algo):
-    with pytest.raises(ValueError, match=r"unknown kfac_kwargs \['lr'\]; allowed: .*damping"):
+    with pytest.raises(ValueError, match=r"unknown kfac_kwargs key 'lr'; allowed: .*damping.*the learning rate is"):
         algo("MlpPolicy", "Pendulum-v1", kfac_kwargs=dict(lr=0.1))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            dict(kfac_kwargs="dict(damping=0.1)"),
+            "invalid kfac_kwargs='dict(damping=0.1)'; allowed: a dict (a 'dict(...)' string",
+        ),
+        (dict(kfac_kwargs=dict(damping="0.1")), "invalid damping='0.1'; allowed: a finite float >= 0"),
+        (dict(kfac_kwargs=dict(momentum="0.9")), "invalid momentum='0.9'; allowed: a float in [0, 1)"),
+        (dict(kfac_kwargs=dict(dampin=0.1)), "unknown kfac_kwargs key 'dampin' (did you mean 'damping'?)"),
+        (dict(adaptive_lr_kwargs=dict(detla=0.01)), "unknown adaptive_lr_kwargs key 'detla' (did you mean 'delta'?)"),
+        (dict(adaptive_lr_kwargs=[("delta", 0.01)]), "invalid adaptive_lr_kwargs=[('delta', 0.01)]; allowed: a dict"),
+    ],
+)
+def test_misshapen_settings_get_a_message_that_says_what_to_pass(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+
+
+def test_a_policy_that_is_not_actor_critic_is_named_before_sb3_builds_it():
+    from stable_baselines3.dqn.policies import DQNPolicy
+
+    with pytest.raises(ValueError, match="invalid policy=DQNPolicy; allowed: an SB3 ActorCriticPolicy"):
+        PPOKFAC(DQNPolicy, "CartPole-v1")
 
 
 class FrozenPolicy(ActorCriticPolicy):

@@ -155,7 +155,7 @@ class LinearExtractor(BaseFeaturesExtractor):
         (dict(critic_fit="kfac", critic_learning_rate=float("inf")), "invalid critic_learning_rate=inf"),
         (dict(critic_fit="kfac", n_critic_epochs=0), "invalid n_critic_epochs=0; allowed: an int >= 1"),
         (dict(critic_fit="adam", critic_batch_size=1), "invalid critic_batch_size=1; allowed: an int >= 2"),
-        (dict(critic_fit="kfac", critic_kfac_kwargs=dict(dampnig=0.9)), "unknown critic_kfac_kwargs \\['dampnig'\\]"),
+        (dict(critic_fit="kfac", critic_kfac_kwargs=dict(dampnig=0.9)), "unknown critic_kfac_kwargs key 'dampnig'"),
         (dict(critic_fit="kfac", critic_kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0"),
         (
             dict(critic_fit="adam", policy_kwargs=dict(features_extractor_class=LinearExtractor)),

@@ -17,11 +17,13 @@ and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_e
 from __future__ import annotations
 
 import copy
+import difflib
+import inspect
 import io
 import math
 import pathlib
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -215,7 +217,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             # other bad values are the optimizer's to name
             if damping == 0 and weight_decay == 0:
                 _check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
-        adaptive_lr_kwargs = dict(adaptive_lr_kwargs or {})
+        allowed_adaptive = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
+        adaptive_lr_kwargs = _known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive)
         adaptive = KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
         if adaptive_lr and not adaptive.min_lr <= initial <= adaptive.max_lr:
             warnings.warn(
@@ -295,15 +298,18 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _setup_model(self) -> None:
         algorithm = type(self).__name__
+        # before SB3 builds it with actor-critic keywords, which another policy class fails on with a TypeError
+        policy_class = self.policy_class
+        if not (isinstance(policy_class, type) and issubclass(policy_class, ActorCriticPolicy)):
+            name = getattr(policy_class, "__name__", repr(policy_class))
+            raise ValueError(
+                f"{algorithm}: invalid policy={name}; allowed: an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
+                "MultiInputPolicy or a subclass)"
+            )
         ent_coef, vf_coef = self.ent_coef, self.vf_coef  # type: ignore[attr-defined]
         _check(algorithm, "ent_coef", ent_coef, _finite(ent_coef), "a finite float")
         _check(algorithm, "vf_coef", vf_coef, _finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
         super()._setup_model()
-        if not isinstance(self.policy, ActorCriticPolicy):
-            raise ValueError(
-                f"{algorithm}: the policy must be an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
-                f"MultiInputPolicy or a subclass), got {type(self.policy).__name__}"
-            )
         # SB3 builds the policy's optimizer from its parameters only; K-FAC needs the modules, so it replaces it
         try:
             if self.critic_fit == "joint":
@@ -471,14 +477,25 @@ def _contains_kl_adaptive(callback: object) -> bool:
     return isinstance(callback, list) and any(_contains_kl_adaptive(c) for c in callback)
 
 
-def _known_keys(algorithm: str, name: str, kwargs: dict[str, Any] | None, defaults: dict[str, Any], lr: str) -> dict[str, Any]:
-    kwargs = dict(kwargs or {})
-    unknown = set(kwargs) - set(defaults)
-    if unknown:
-        raise ValueError(
-            f"{algorithm}: unknown {name} {sorted(unknown)}; allowed: {sorted(defaults)} (the learning rate is {lr})"
+def _known_keys(algorithm: str, name: str, kwargs: Any, allowed: Iterable[str], lr: str | None = None) -> dict[str, Any]:
+    """``kwargs`` as a dict, checked: a mapping of allowed keys, an unknown key named with the closest allowed one."""
+    if kwargs is None:
+        return {}
+    if not isinstance(kwargs, Mapping):
+        hint = (
+            " (a 'dict(...)' string is for rl-zoo3's YAML and -params; in Python pass the dict itself)"
+            if isinstance(kwargs, str)
+            else ""
         )
-    return kwargs
+        raise ValueError(f"{algorithm}: invalid {name}={kwargs!r}; allowed: a dict{hint}")
+    allowed = sorted(allowed)
+    for key in kwargs:
+        if key not in allowed:
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            note = f" (the learning rate is {lr})" if lr else ""
+            raise ValueError(f"{algorithm}: unknown {name} key {key!r}{hint}; allowed: {allowed}{note}")
+    return dict(kwargs)
 
 
 def _finite(value: Any) -> bool:

@@ -246,14 +246,14 @@ class KFACOptimizer(Optimizer):
         if not isinstance(model, nn.Module):
             raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
         _check("lr", lr, _finite(lr) and lr >= 0, "a finite float >= 0")
-        _check("momentum", momentum, 0 <= momentum < 1, "in [0, 1)")
-        _check("stat_decay", stat_decay, 0 <= stat_decay < 1, "in [0, 1)")
+        _check("momentum", momentum, _finite(momentum) and 0 <= momentum < 1, "a float in [0, 1)")
+        _check("stat_decay", stat_decay, _finite(stat_decay) and 0 <= stat_decay < 1, "a float in [0, 1)")
         _check("damping", damping, _finite(damping) and damping >= 0, "a finite float >= 0")
         _check("kl_clip", kl_clip, kl_clip is None or (_finite(kl_clip) and kl_clip > 0), "a finite float > 0 or None")
         _check("weight_decay", weight_decay, _finite(weight_decay) and weight_decay >= 0, "a finite float >= 0")
         _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
         _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
-        _check("dampening", dampening, 0 <= dampening < 1, "in [0, 1)")
+        _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
         _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
         _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
         if free_curvature == "damping":
