@@ -1,6 +1,7 @@
 """save/load restores the parameters, the K-FAC state and the adapted learning rate, and training continues."""
 
 import copy
+import re
 
 import numpy as np
 import pytest
@@ -134,3 +135,49 @@ def test_save_sb3_writes_a_zip_that_plain_sb3_loads_predicts_and_trains(algo, sb
     np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], plain.predict(obs, deterministic=True)[0])
     plain.learn(128)  # and SB3 trains it, at the learning rate given
     assert plain.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+
+
+def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_saves(tmp_path):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(kl_clip=0.05), critic_fit="kfac")
+    model.learn(128)
+    adapted = model.policy.optimizer.param_groups[0]["lr"]
+    model.save(tmp_path / "model.zip")
+
+    resumed = PPOKFAC.load(tmp_path / "model.zip")  # nothing given: the saved state as it was
+    assert resumed.policy.optimizer.param_groups[0]["lr"] == adapted
+    assert resumed.policy.optimizer.param_groups[0]["damping"] == 1e-2
+
+    changed = PPOKFAC.load(
+        tmp_path / "model.zip",
+        learning_rate=0.01,
+        kfac_kwargs=dict(damping=0.2, stat_decay=0.9),
+        critic_kfac_kwargs=dict(damping=0.3),
+        adaptive_lr_kwargs=dict(delta=0.01),
+    )
+    group = changed.policy.optimizer.param_groups[0]
+    assert (group["lr"], group["damping"], group["kl_clip"]) == (0.01, 0.2, 0.05)  # kl_clip: the saved one, kept
+    assert changed.policy.optimizer.stat_decay == 0.9
+    assert changed.kfac_kwargs == {**model.kfac_kwargs, "damping": 0.2, "stat_decay": 0.9}
+    assert changed.critic_optimizer.param_groups[0]["damping"] == 0.3
+    assert changed.adaptive_lr_kwargs == {"delta": 0.01}
+    assert_same_tensors(kfac_state(model)[0], kfac_state(changed)[0])  # the factors are the saved ones
+    changed.save(tmp_path / "again.zip")
+    again = PPOKFAC.load(tmp_path / "again.zip")
+    assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(kfac_kwargs=dict(max_dense_dim=2)), "invalid kfac_kwargs max_dense_dim=2; allowed: the saved 1024"),
+        (dict(kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0"),
+        (dict(learning_rate=float("inf")), "invalid learning_rate=inf"),
+        (dict(critic_kfac_kwargs=dict(damping=0.3)), "invalid critic_kfac_kwargs={'damping': 0.3}; allowed: None unless"),
+        (dict(n_epochs=0), "invalid n_epochs=0"),
+        (dict(batch_size=1), "invalid batch_size=1 with normalize_advantage=True"),
+    ],
+)
+def test_load_checks_what_it_is_given(kwargs, message, tmp_path):
+    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match=re.escape(message)):
+        PPOKFAC.load(tmp_path / "model.zip", **kwargs)

@@ -183,22 +183,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     ) -> None:
         algorithm = type(self).__name__
         self._init_critic(algorithm, critic_fit, critic_learning_rate, n_critic_epochs, critic_batch_size, critic_kfac_kwargs)
-        if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
-            _check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
-        if callable(learning_rate):
-            initial = learning_rate(1.0)
-            ok = _finite(initial) and initial > 0
-            _check(
-                algorithm,
-                "learning_rate",
-                f"a schedule starting at {initial}",
-                ok,
-                "a schedule starting at a finite value > 0",
-            )
-        else:
-            ok = _finite(learning_rate) and learning_rate > 0
-            _check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
-            initial = learning_rate
+        initial = _check_learning_rate(algorithm, learning_rate)
         # rl-zoo3 wraps a float learning rate in ConstantSchedule: that is not a schedule to warn about
         if callable(learning_rate) and not isinstance(learning_rate, ConstantSchedule) and adaptive_lr:
             warnings.warn(
@@ -323,6 +308,63 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             )
         except ValueError as error:
             raise ValueError(f"{algorithm}: {error}") from error
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: Any = None,
+        device: torch.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> Any:
+        """SB3's ``load``; the K-FAC settings given here take effect in the loaded optimizers.
+
+        ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs`` and ``adaptive_lr_kwargs`` (as rl-zoo3's ``-i``
+        passes them) are merged into the saved ones, written into the optimizers, and are what the model then
+        reports and saves. Without them the saved state is resumed as it was, the adapted learning rate included.
+        """
+        given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
+        model._apply_loaded_settings(given)
+        return model
+
+    def _apply_loaded_settings(self, given: dict[str, Any]) -> None:
+        algorithm = type(self).__name__
+        if "learning_rate" in given:
+            self.learning_rate = given["learning_rate"]
+            self._setup_lr_schedule()
+            initial = _check_learning_rate(algorithm, self.learning_rate)
+            for group in self.policy.optimizer.param_groups:
+                group["lr"] = initial
+        if "adaptive_lr_kwargs" in given:
+            allowed = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
+            changes = _known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)
+            merged = {**self.adaptive_lr_kwargs, **changes}
+            KLAdaptiveLR(**merged)
+            self.adaptive_lr_kwargs = merged
+        if "kfac_kwargs" in given:
+            changes = _known_keys(algorithm, "kfac_kwargs", given["kfac_kwargs"], KFAC_DEFAULTS, "`learning_rate`")
+            self.kfac_kwargs = _apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
+        if "critic_kfac_kwargs" in given:
+            changes = _known_keys(algorithm, "critic_kfac_kwargs", given["critic_kfac_kwargs"], CRITIC_KFAC_DEFAULTS)
+            critic = self.critic_optimizer
+            if not isinstance(critic, KFACOptimizer):
+                _check(algorithm, "critic_kfac_kwargs", changes, False, "None unless the model's critic_fit is 'kfac'")
+            else:
+                self.critic_kfac_kwargs = _apply_kfac_settings(
+                    algorithm, "critic_kfac_kwargs", critic, self.critic_kfac_kwargs, changes
+                )
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: torch.device | str = "auto") -> None:
         if isinstance(load_path_or_dict, dict) and exact_match and "policy" in load_path_or_dict:
@@ -475,6 +517,48 @@ def _contains_kl_adaptive(callback: object) -> bool:
     if isinstance(callback, CallbackList):
         return _contains_kl_adaptive(callback.callbacks)
     return isinstance(callback, list) and any(_contains_kl_adaptive(c) for c in callback)
+
+
+# load()'s keywords that _apply_loaded_settings writes into the loaded optimizers
+_LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
+# KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
+_GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
+_ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode")
+
+
+def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
+    """The initial learning rate, checked: a finite float > 0, or a schedule starting at one."""
+    if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
+        _check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
+    if callable(learning_rate):
+        initial = learning_rate(1.0)
+        ok = _finite(initial) and initial > 0
+        _check(
+            algorithm, "learning_rate", f"a schedule starting at {initial}", ok, "a schedule starting at a finite value > 0"
+        )
+        return float(initial)
+    ok = _finite(learning_rate) and learning_rate > 0
+    _check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
+    return float(learning_rate)
+
+
+def _apply_kfac_settings(
+    algorithm: str, name: str, optimizer: KFACOptimizer, current: dict[str, Any], changes: dict[str, Any]
+) -> dict[str, Any]:
+    """Write ``changes`` into a loaded optimizer; returns the settings it now has."""
+    merged = {**current, **changes}
+    for key, value in changes.items():
+        if key not in _GROUP_SETTINGS + _ATTRIBUTE_SETTINGS and value != current.get(key):
+            _check(algorithm, f"{name} {key}", value, False, f"the saved {current.get(key)!r}, which shapes the saved state")
+    try:  # the optimizer's own checks, on a throwaway one
+        KFACOptimizer(torch.nn.Linear(1, 1), **merged)
+    except ValueError as error:
+        raise ValueError(f"{algorithm}: {error}") from error
+    for group in optimizer.param_groups:
+        group.update({key: merged[key] for key in _GROUP_SETTINGS})
+    for key in _ATTRIBUTE_SETTINGS:
+        setattr(optimizer, key, merged[key])
+    return merged
 
 
 def _known_keys(algorithm: str, name: str, kwargs: Any, allowed: Iterable[str], lr: str | None = None) -> dict[str, Any]:

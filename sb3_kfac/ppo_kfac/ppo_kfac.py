@@ -120,25 +120,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
         critic_kfac_kwargs: dict[str, Any] | None = None,
         _init_setup_model: bool = True,
     ) -> None:
-        if not isinstance(n_epochs, int) or n_epochs < 1:
-            raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
-        if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
-            raise ValueError(
-                f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch), an int >= 2, or 1 with "
-                "normalize_advantage=False"
-            )
-        if batch_size == 1:
-            # SB3's PPO accepts batches of one sample without advantage normalization: so does PPOKFAC
-            if normalize_advantage:
-                raise ValueError(
-                    "PPOKFAC: invalid batch_size=1 with normalize_advantage=True (one advantage normalizes to 0); "
-                    "allowed: None (the whole batch), an int >= 2, or 1 with normalize_advantage=False"
-                )
-            warnings.warn(
-                "PPOKFAC: batch_size=1 gives every K-FAC step the curvature of one sample; K-FAC is meant for large "
-                "batches (the default None takes the whole rollout).",
-                stacklevel=2,
-            )
+        _check_batches(n_epochs, batch_size, normalize_advantage, warn=True)
         self._init_kfac(
             learning_rate,
             max_grad_norm,
@@ -183,6 +165,12 @@ class PPOKFAC(KFACAlgorithm, PPO):
             _init_setup_model=_init_setup_model,
         )
         self.batch_size = batch_size  # type: ignore[assignment]
+
+    def _setup_model(self) -> None:
+        # again here: load() sets the attributes it is given without __init__'s checks
+        whole = self.batch_size == self.n_steps * getattr(self, "n_envs", 1)  # __init__ hands SB3 the rollout's size
+        _check_batches(self.n_epochs, None if whole else self.batch_size, self.normalize_advantage, warn=False)
+        super()._setup_model()
 
     def train(self) -> None:
         """One update: ``n_epochs`` K-FAC steps (per batch) on PPO's clipped surrogate."""
@@ -254,3 +242,26 @@ class PPOKFAC(KFACAlgorithm, PPO):
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )
+
+
+def _check_batches(n_epochs: Any, batch_size: Any, normalize_advantage: bool, warn: bool) -> None:
+    if not isinstance(n_epochs, int) or n_epochs < 1:
+        raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
+    if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
+        raise ValueError(
+            f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch), an int >= 2, or 1 with "
+            "normalize_advantage=False"
+        )
+    if batch_size == 1:
+        # SB3's PPO accepts batches of one sample without advantage normalization: so does PPOKFAC
+        if normalize_advantage:
+            raise ValueError(
+                "PPOKFAC: invalid batch_size=1 with normalize_advantage=True (one advantage normalizes to 0); "
+                "allowed: None (the whole batch), an int >= 2, or 1 with normalize_advantage=False"
+            )
+        if warn:
+            warnings.warn(
+                "PPOKFAC: batch_size=1 gives every K-FAC step the curvature of one sample; K-FAC is meant for large "
+                "batches (the default None takes the whole rollout).",
+                stacklevel=3,
+            )
