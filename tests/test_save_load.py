@@ -181,3 +181,26 @@ def test_load_checks_what_it_is_given(kwargs, message, tmp_path):
     PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
     with pytest.raises(ValueError, match=re.escape(message)):
         PPOKFAC.load(tmp_path / "model.zip", **kwargs)
+
+
+def test_a_save_that_dies_midway_leaves_the_previous_file_whole(tmp_path, monkeypatch):
+    import stable_baselines3.common.base_class as base_class
+
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
+    model.save(tmp_path / "model")  # SB3's naming: .zip added
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]
+    good = (tmp_path / "model.zip").read_bytes()
+
+    def dies_midway(path, *args, **kwargs):
+        with open(path, "wb") as file:
+            file.write(good[: len(good) // 2])
+        raise KeyboardInterrupt  # as a kill during the write
+
+    monkeypatch.setattr(base_class, "save_to_zip_file", dies_midway)
+    model.learn(64)
+    with pytest.raises(KeyboardInterrupt):
+        model.save(tmp_path / "model.zip")
+    assert (tmp_path / "model.zip").read_bytes() == good
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # no temporary file left behind
+    monkeypatch.undo()
+    PPOKFAC.load(tmp_path / "model.zip")

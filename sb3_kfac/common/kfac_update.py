@@ -21,6 +21,7 @@ import difflib
 import inspect
 import io
 import math
+import os
 import pathlib
 import warnings
 from collections.abc import Callable, Iterable, Mapping
@@ -384,6 +385,16 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "critic_optimizer"]
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``, written beside the target and renamed into place: an interrupted save (a kill, a full
+        disk) leaves the previous file as it was, never a truncated zip."""
+        _atomic_write(path, lambda target: super(KFACAlgorithm, self).save(target, exclude=exclude, include=include))
+
     def save_sb3(self, path: str | pathlib.Path | io.BufferedIOBase, learning_rate: float | Schedule = 3e-4) -> None:
         """Save the model as a zip that plain SB3 opens: ``PPO.load`` (PPOKFAC) or ``A2C.load`` (ACKTR).
 
@@ -409,7 +420,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         adam = policy.optimizer_class(  # type: ignore[call-arg]
             policy.parameters(), lr=data["lr_schedule"](1.0), **policy.optimizer_kwargs
         )
-        save_to_zip_file(path, data=data, params={"policy": policy.state_dict(), "policy.optimizer": adam.state_dict()})
+        params = {"policy": policy.state_dict(), "policy.optimizer": adam.state_dict()}
+        _atomic_write(path, lambda target: save_to_zip_file(target, data=data, params=params))
 
     @property
     def joint_vf_coef(self) -> float:
@@ -524,6 +536,24 @@ _LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adapti
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 _GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
 _ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode")
+
+
+def _atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[Any], None]) -> None:
+    """``write`` to a temporary file beside ``path`` (named as SB3 names it: ``.zip`` added without a suffix),
+    then rename it into place; a file object is written directly."""
+    if not isinstance(path, (str, pathlib.Path)):
+        write(path)
+        return
+    target = pathlib.Path(path)
+    if target.suffix == "":
+        target = pathlib.Path(f"{target}.zip")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        write(temporary)
+        os.replace(temporary, target)
+    finally:
+        temporary.unlink(missing_ok=True)
 
 
 def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
