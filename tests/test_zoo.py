@@ -317,3 +317,20 @@ def test_an_unknown_key_in_a_yaml_file_is_named_with_its_file(tmp_path):
     conf = _conf(tmp_path, "CartPole-v1", n_timesteps=64, n_stpes=32)
     with pytest.raises(ValueError, match=rf"pposgd CartPole-v1 \({conf}\): unknown hyperparameter 'n_stpes'"):
         _manager("pposgd", "CartPole-v1", tmp_path, config=str(conf)).setup_experiment()
+
+
+def test_checkpoints_carry_the_vecnormalize_statistics_and_replay(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    main(
+        ["train", "--algo", "ppokfac", "--env", "CartPole-v1", "-n", "128", "--save-freq", "64"]
+        + ["-params", "n_steps:64", "normalize:True"]
+    )
+    run = _run_dir(tmp_path / "logs", "ppokfac", "CartPole-v1")
+    assert sorted(p.name for p in run.glob("rl_model_vecnormalize_*.pkl")) == [
+        "rl_model_vecnormalize_128_steps.pkl",
+        "rl_model_vecnormalize_64_steps.pkl",
+    ]
+    assert (run / "CartPole-v1" / "vecnormalize.pkl").is_file()
+    capsys.readouterr()
+    main(["enjoy", "--algo", "ppokfac", "--env", "CartPole-v1", "--no-render", "-n", "300", "--load-last-checkpoint"])
+    assert "rl_model_128_steps.zip" in capsys.readouterr().out

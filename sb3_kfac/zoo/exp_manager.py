@@ -9,8 +9,10 @@ from typing import Any
 from unittest import mock
 
 from rl_zoo3 import hyperparams_opt
+from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
 from sb3_kfac.common.critic import CRITIC_KFAC_DEFAULTS
@@ -42,12 +44,16 @@ NESTED_KEYS: dict[str, frozenset[str]] = {
 
 
 class KFACExperimentManager(ExperimentManager):
-    """rl-zoo3's :class:`~rl_zoo3.exp_manager.ExperimentManager` with two additions for our algorithms.
+    """rl-zoo3's :class:`~rl_zoo3.exp_manager.ExperimentManager` with additions for our algorithms.
 
     - Without ``--conf-file``, the hyperparameters come from our packaged file (``sb3_kfac/zoo/hyperparams``)
       instead of rl-zoo3's, which has no entries for them.
     - The entry, with ``-params`` applied, is checked before any environment or model is built: a key the
       algorithm does not accept is an error that names it, with the closest allowed key.
+
+    With ``--save-freq`` and a normalized environment, every checkpoint also saves the VecNormalize statistics
+    (``rl_model_vecnormalize_<steps>_steps.pkl``, and ``<env>/vecnormalize.pkl``, where ``-i`` and ``enjoy`` look),
+    so a run killed after a checkpoint resumes and replays with its normalization.
 
     During ``-optimize`` the sampled ``kfac_kwargs`` and ``adaptive_lr_kwargs`` are merged into the entry's
     instead of replacing them, so that a knob the sampler does not search keeps the entry's value.
@@ -67,6 +73,16 @@ class KFACExperimentManager(ExperimentManager):
                     hyperparams[key] = eval(hyperparams[key])
             check_hyperparams(ALGORITHMS[self.algo], hyperparams, f"{self.algo} {self.env_name.gym_id} ({self.config})")
         return hyperparams, saved_hyperparams
+
+    def create_callbacks(self) -> None:
+        super().create_callbacks()
+        if self.save_freq > 0 and self.normalize:
+            # rl-zoo3's checkpoints carry no VecNormalize statistics: a checkpoint resumed (-i) or replayed
+            # (enjoy --load-last-checkpoint) after a killed run would start its normalization anew
+            for callback in self.callbacks:
+                if isinstance(callback, CheckpointCallback):
+                    callback.save_vecnormalize = True
+            self.callbacks.append(SaveVecNormalizeCallback(save_freq=self.save_freq, save_path=self.params_path))
 
     def hyperparameters_optimization(self) -> None:
         sample = hyperparams_opt.HYPERPARAMS_SAMPLER[self.algo]
