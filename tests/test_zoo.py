@@ -334,3 +334,13 @@ def test_checkpoints_carry_the_vecnormalize_statistics_and_replay(tmp_path, monk
     capsys.readouterr()
     main(["enjoy", "--algo", "ppokfac", "--env", "CartPole-v1", "--no-render", "-n", "300", "--load-last-checkpoint"])
     assert "rl_model_128_steps.zip" in capsys.readouterr().out
+
+
+def test_two_runs_started_together_into_one_log_folder_get_folders_of_their_own(tmp_path):
+    # both managers pick their run id before either creates its folder, as two runs launched at once
+    first, second = _manager("ppokfac", "CartPole-v1", tmp_path), _manager("ppokfac", "CartPole-v1", tmp_path)
+    assert first.save_path == second.save_path  # rl-zoo3's pick
+    first.create_log_folder()
+    second.create_log_folder()
+    assert first.save_path != second.save_path
+    assert sorted(p.name for p in (tmp_path / "ppokfac").iterdir()) == ["CartPole-v1_1", "CartPole-v1_2"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import os
 from collections.abc import Callable
 from typing import Any
 from unittest import mock
@@ -63,6 +64,28 @@ class KFACExperimentManager(ExperimentManager):
         if config is None and algo in ALGORITHMS:
             config = str(hyperparams_path(algo))
         super().__init__(args, algo, env_id, *positional, config=config, **kwargs)  # type: ignore[misc]
+
+    def create_log_folder(self) -> None:
+        """Create the run's folder, taking the next id that is free when it is created.
+
+        rl-zoo3 picks ``<env>_<id>`` at construction as the next id after those listed, and creates the folder
+        later, keeping one that exists: two runs started together into one log folder would share it, and one of
+        them be lost.
+        """
+        prefix = f"{self.env_name}_"
+        run_id, _, uuid = os.path.basename(self.save_path)[len(prefix) :].partition("_")
+        os.makedirs(self.log_path, exist_ok=True)
+        number = int(run_id)
+        while True:
+            save_path = os.path.join(self.log_path, f"{prefix}{number}{'_' + uuid if uuid else ''}")
+            try:
+                os.makedirs(save_path)
+                break
+            except FileExistsError:
+                number += 1
+        self.save_path = save_path
+        self.params_path = f"{save_path}/{self.env_name}"
+        super().create_log_folder()
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         hyperparams, saved_hyperparams = super().read_hyperparameters()
