@@ -204,3 +204,12 @@ def test_a_save_that_dies_midway_leaves_the_previous_file_whole(tmp_path, monkey
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # no temporary file left behind
     monkeypatch.undo()
     PPOKFAC.load(tmp_path / "model.zip")
+
+
+@pytest.mark.parametrize("kept", [0.5, 0.99])
+def test_a_truncated_zip_is_named_as_such(kept, tmp_path):
+    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
+    whole = (tmp_path / "model.zip").read_bytes()
+    (tmp_path / "model.zip").write_bytes(whole[: int(len(whole) * kept)])
+    with pytest.raises(ValueError, match="model.zip is not a whole zip file"):
+        PPOKFAC.load(tmp_path / "model")  # SB3's naming: .zip added

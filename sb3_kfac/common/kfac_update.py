@@ -24,6 +24,7 @@ import math
 import os
 import pathlib
 import warnings
+import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
@@ -327,6 +328,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         passes them) are merged into the saved ones, written into the optimizers, and are what the model then
         reports and saves. Without them the saved state is resumed as it was, the adapted learning rate included.
         """
+        _check_zip(cls.__name__, path)
         given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
         model = super().load(
             path,
@@ -536,6 +538,28 @@ _LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adapti
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 _GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
 _ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode")
+
+
+def _check_zip(algorithm: str, path: Any) -> None:
+    """A clear error for a file that is not a whole zip (SB3 reports one as "No data found in the saved file")."""
+    if not isinstance(path, (str, pathlib.Path)):
+        return
+    target = pathlib.Path(path)
+    if not target.exists() and pathlib.Path(f"{target}.zip").exists():  # SB3 adds .zip as it saves
+        target = pathlib.Path(f"{target}.zip")
+    if not target.exists():
+        return  # SB3's own error names the missing file
+    try:
+        with zipfile.ZipFile(target) as archive:
+            # a cut SB3 zip may still open as one of the torch archives stored inside it: its own "data" is gone
+            broken = archive.testzip() or (None if "data" in archive.namelist() else "the entry 'data'")
+    except zipfile.BadZipFile:
+        broken = "its directory"
+    if broken is not None:
+        raise ValueError(
+            f"{algorithm}.load: {target} is not a whole zip file ({broken} is damaged or missing): truncated or "
+            "corrupted, for example by a copy or a save that did not finish"
+        )
 
 
 def _atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[Any], None]) -> None:
