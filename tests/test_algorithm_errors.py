@@ -39,17 +39,36 @@ from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
         (dict(critic_fit="kfac", critic_kfac_kwargs=dict(damping=0.0, weight_decay=0.0)), "critic_kfac_kwargs damping"),
     ],
 )
+@pytest.mark.fault(
+    family="settings",
+    fault=(
+        "A value out of range or not finite: `learning_rate` ≤ 0, inf or NaN (or a schedule starting there), "
+        "`ent_coef` NaN, `vf_coef` inf or < 0, `vf_fisher_coef` inf, a K-FAC damping, KL clip or weight decay"
+        " out of range, damping 0 with weight decay 0, δ ≤ 0"
+    ),
+    outcome="`ValueError` naming the argument and its allowed values, before anything is built",
+)
 def test_invalid_values_name_the_argument(algo, kwargs, name):
     with pytest.raises(ValueError, match=rf"invalid {name}=.*allowed"):
         algo("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
 
 
 @pytest.mark.parametrize("n_epochs", [0, -1, 1.5])
+@pytest.mark.fault(
+    family="settings",
+    fault="`n_epochs` 0, −1 or 1.5",
+    outcome="`ValueError` naming it and the allowed values",
+)
 def test_invalid_epochs(n_epochs):
     with pytest.raises(ValueError, match="invalid n_epochs=.*allowed: an int >= 1"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_epochs=n_epochs)
 
 
+@pytest.mark.fault(
+    family="settings",
+    fault="`batch_size` 0, or 1 with normalized advantages",
+    outcome="`ValueError` naming it and the allowed values",
+)
 def test_invalid_batch_size():
     with pytest.raises(ValueError, match="invalid batch_size=1 with normalize_advantage=True"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", batch_size=1)
@@ -57,6 +76,11 @@ def test_invalid_batch_size():
         PPOKFAC("MlpPolicy", "Pendulum-v1", batch_size=0)
 
 
+@pytest.mark.fault(
+    family="settings",
+    fault="`batch_size=1` with `normalize_advantage=False` (SB3's PPO accepts it)",
+    outcome="accepted, with a warning; K-FAC steps on one sample each",
+)
 def test_batch_size_one_without_advantage_normalization_is_accepted_as_by_sb3_ppo():
     with pytest.warns(UserWarning, match="batch_size=1 gives every K-FAC step the curvature of one sample"):
         model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=8, batch_size=1, normalize_advantage=False, seed=0)
@@ -67,6 +91,11 @@ def test_batch_size_one_without_advantage_normalization_is_accepted_as_by_sb3_pp
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.fault(
+    family="settings",
+    fault="an unknown `kfac_kwargs` key (`lr`)",
+    outcome="`ValueError` listing the allowed keys, and saying where the learning rate goes",
+)
 def test_unknown_kfac_kwargs_name_the_allowed_ones(algo):
     with pytest.raises(ValueError, match=r"unknown kfac_kwargs key 'lr'; allowed: .*damping.*the learning rate is"):
         algo("MlpPolicy", "Pendulum-v1", kfac_kwargs=dict(lr=0.1))
@@ -86,11 +115,24 @@ def test_unknown_kfac_kwargs_name_the_allowed_ones(algo):
         (dict(adaptive_lr_kwargs=[("delta", 0.01)]), "invalid adaptive_lr_kwargs=[('delta', 0.01)]; allowed: a dict"),
     ],
 )
+@pytest.mark.fault(
+    family="settings",
+    fault=(
+        "`kfac_kwargs` as a `'dict(...)'` string in Python, a number given as a string, a typo in "
+        "`kfac_kwargs` or `adaptive_lr_kwargs`"
+    ),
+    outcome="`ValueError` that says what to pass; a typo gets the closest key",
+)
 def test_misshapen_settings_get_a_message_that_says_what_to_pass(kwargs, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
 
 
+@pytest.mark.fault(
+    family="settings",
+    fault="a policy class that is not actor-critic (`DQNPolicy`)",
+    outcome="`ValueError` naming it, before SB3 fails building it",
+)
 def test_a_policy_that_is_not_actor_critic_is_named_before_sb3_builds_it():
     from stable_baselines3.dqn.policies import DQNPolicy
 
@@ -155,12 +197,22 @@ def test_max_grad_norm_clips_the_gradient_before_preconditioning():
 
 
 @pytest.mark.parametrize("learning_rate", [2.0, 1e-9])
+@pytest.mark.fault(
+    family="settings",
+    fault="`learning_rate` outside the KL rule's `[min_lr, max_lr]`",
+    outcome="a warning: the first adaptation brings it inside",
+)
 def test_a_learning_rate_outside_the_kl_rule_s_bounds_is_told(learning_rate):
     with pytest.warns(UserWarning, match=rf"learning_rate={learning_rate} is outside the KL rule's \[min_lr, max_lr\]"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, learning_rate=learning_rate)
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.fault(
+    family="numerical",
+    fault="every K-FAC step of many updates skipped (NaN advantages)",
+    outcome="after 10 updates in a row, `learn()` raises an error naming the last reason; the parameters are as they were",
+)
 def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
     class PoisonedAdvantages(BaseCallback):
         def _on_step(self) -> bool:
@@ -178,6 +230,11 @@ def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
     assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="observations ×1e30 from the start (every curvature recording overflows)",
+    outcome="no crash: the steps are skipped as having no finite curvature yet, and training stops after 10 updates saying so",
+)
 def test_observations_whose_curvature_is_never_finite_stop_training_with_the_reason():
     """Observations ×1e30 from the start: A = mean x xᵀ overflows at every recording, so no step is ever taken."""
     import gymnasium as gym
@@ -192,6 +249,11 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
     assert model.num_timesteps == 16 * 10
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="one NaN reward under `VecNormalize` (its return variance is NaN for good)",
+    outcome="training stops with an error naming VecNormalize instead of running on frozen; the parameters stay finite",
+)
 def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it():
     """One NaN reward makes VecNormalize's return variance NaN for good: every later update would do nothing."""
     import gymnasium as gym

@@ -163,6 +163,15 @@ class LinearExtractor(BaseFeaturesExtractor):
         ),
     ],
 )
+@pytest.mark.fault(
+    family="settings",
+    fault=(
+        "bad critic settings: an unknown `critic_fit`, critic settings with the joint critic, a critic "
+        "learning rate ≤ 0 or inf, 0 critic epochs, a typo in `critic_kfac_kwargs`, a features extractor "
+        "shared by actor and critic"
+    ),
+    outcome="`ValueError` naming the argument; a shared extractor names the shared parameters and the two ways out",
+)
 def test_bad_critic_settings_name_the_argument(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
@@ -189,6 +198,11 @@ def test_a_shared_extractor_is_fine_once_it_is_not_shared():
 
 
 @pytest.mark.parametrize("saved, loaded", [("joint", "kfac"), ("kfac", "adam"), ("adam", "joint")])
+@pytest.mark.fault(
+    family="saves",
+    fault="loading with another `critic_fit` than the model was saved with",
+    outcome="`ValueError` naming both",
+)
 def test_loading_with_another_critic_fit_says_so(saved, loaded, tmp_path):
     PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=SMALL, critic_fit=saved).save(tmp_path / "model.zip")
     with pytest.raises(ValueError, match=f"critic was fitted with critic_fit='{saved}', this model's with '{loaded}'"):

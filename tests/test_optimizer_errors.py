@@ -29,6 +29,14 @@ from sb3_kfac import KFACOptimizer
         (dict(weight_decay=float("inf")), "weight_decay"),
     ],
 )
+@pytest.mark.fault(
+    family="settings",
+    fault=(
+        "`KFACOptimizer` settings out of range or not finite (`lr`, `damping`, `stat_decay`, `momentum`, "
+        "`kl_clip`, `weight_decay`, `inv_update_freq`, `max_dense_dim`)"
+    ),
+    outcome="`ValueError` naming the parameter and its range",
+)
 def test_invalid_hyperparameters_name_the_parameter_and_range(kwargs, name):
     with pytest.raises(ValueError, match=rf"invalid {name}=.*allowed"):
         KFACOptimizer(nn.Linear(2, 2), **kwargs)
@@ -73,6 +81,11 @@ def snapshot(model: nn.Module) -> list[torch.Tensor]:
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+@pytest.mark.fault(
+    family="numerical",
+    fault="a NaN or inf gradient",
+    outcome="the step is skipped: no parameter and no momentum buffer touched; counted and logged",
+)
 def test_non_finite_gradient_skips_the_step(bad):
     model, opt, x = recorded()
     opt.zero_grad()
@@ -91,6 +104,11 @@ def test_non_finite_gradient_skips_the_step(bad):
         assert torch.equal(opt.state[p]["momentum_buffer"], buf)
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="non-finite curvature statistics",
+    outcome="rejected: the factors stay as they were; counted and logged",
+)
 def test_non_finite_statistics_are_rejected_and_leave_the_factors():
     model, opt, x = recorded()
     before = {name: (a.value.clone(), g.value.clone()) for name, (a, g) in opt.factors.items()}
@@ -115,6 +133,11 @@ def step_with_failing_eigh(monkeypatch, model, opt, x) -> list[torch.Tensor]:
     return before
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="`torch.linalg.eigh` fails",
+    outcome="the last good eigendecomposition is kept; counted and logged",
+)
 def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
     model, opt, x = recorded()
     opt.zero_grad()
@@ -131,6 +154,11 @@ def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
         assert torch.equal(g.eigvecs, bases[name])
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="`torch.linalg.eigh` fails before any decomposition succeeded",
+    outcome="the step is skipped",
+)
 def test_failed_first_eigendecomposition_skips_the_step(monkeypatch):
     model, opt, x = recorded()
     before = step_with_failing_eigh(monkeypatch, model, opt, x)
@@ -139,6 +167,11 @@ def test_failed_first_eigendecomposition_skips_the_step(monkeypatch):
         assert torch.equal(p.detach(), q)
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="the first curvature recording is not finite",
+    outcome="the step is skipped with that reason; steps resume with the first finite recording",
+)
 def test_a_first_recording_that_is_not_finite_skips_the_step_instead_of_failing():
     model = nn.Linear(3, 2)
     opt = KFACOptimizer(model)

@@ -86,6 +86,11 @@ def test_pposgd_round_trip(tmp_path):
     assert loaded.lr_schedule(0.5) == pytest.approx(1.5e-4)
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="inf returns and NaN advantages in a rollout",
+    outcome="the update is skipped; the parameters and the saved file are those of before, finite",
+)
 def test_a_numerical_failure_never_reaches_the_parameters_or_the_file(tmp_path, caplog):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
     model.learn(64)
@@ -117,6 +122,11 @@ def test_a_numerical_failure_never_reaches_the_parameters_or_the_file(tmp_path, 
     "algo, sb3_class, kwargs",
     [(PPOKFAC, "PPO", {}), (PPOKFAC, "PPO", dict(critic_fit="adam")), (ACKTR, "A2C", dict(critic_fit="kfac"))],
 )
+@pytest.mark.fault(
+    family="saves",
+    fault="sharing a model with someone who has plain SB3 (SB3's `PPO.load` of an sb3_kfac zip fails)",
+    outcome="`save_sb3` writes a zip that SB3's `PPO.load` / `A2C.load` opens, predicts with and trains",
+)
 def test_save_sb3_writes_a_zip_that_plain_sb3_loads_predicts_and_trains(algo, sb3_class, kwargs, tmp_path):
     import stable_baselines3
 
@@ -137,6 +147,13 @@ def test_save_sb3_writes_a_zip_that_plain_sb3_loads_predicts_and_trains(algo, sb
     assert plain.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
 
 
+@pytest.mark.fault(
+    family="saves",
+    fault="`load()` (or rl-zoo3's `-i`) given new K-FAC settings and learning rate",
+    outcome=(
+        "they take effect in the loaded optimizers, merged into the saved ones, and are what the model reports and re-saves"
+    ),
+)
 def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_saves(tmp_path):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(kl_clip=0.05), critic_fit="kfac")
     model.learn(128)
@@ -177,12 +194,25 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
         (dict(batch_size=1), "invalid batch_size=1 with normalize_advantage=True"),
     ],
 )
+@pytest.mark.fault(
+    family="saves",
+    fault=(
+        "`load()` given a setting that shapes the saved state (`max_dense_dim`) or a bad value (`n_epochs=0`,"
+        " `batch_size=1`, an infinite learning rate)"
+    ),
+    outcome="`ValueError` naming it",
+)
 def test_load_checks_what_it_is_given(kwargs, message, tmp_path):
     PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
     with pytest.raises(ValueError, match=re.escape(message)):
         PPOKFAC.load(tmp_path / "model.zip", **kwargs)
 
 
+@pytest.mark.fault(
+    family="saves",
+    fault="a save killed midway",
+    outcome="the previous file stays whole; no temporary file is left",
+)
 def test_a_save_that_dies_midway_leaves_the_previous_file_whole(tmp_path, monkeypatch):
     import stable_baselines3.common.base_class as base_class
 
@@ -207,6 +237,11 @@ def test_a_save_that_dies_midway_leaves_the_previous_file_whole(tmp_path, monkey
 
 
 @pytest.mark.parametrize("kept", [0.5, 0.99])
+@pytest.mark.fault(
+    family="saves",
+    fault="loading a truncated zip",
+    outcome='`ValueError`: not a whole zip file (SB3 alone says "No data found in the saved file")',
+)
 def test_a_truncated_zip_is_named_as_such(kept, tmp_path):
     PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
     whole = (tmp_path / "model.zip").read_bytes()

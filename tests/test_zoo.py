@@ -303,6 +303,11 @@ def test_unknown_env_gets_rl_zoo3s_suggestion(tmp_path):
         ),
     ],
 )
+@pytest.mark.fault(
+    family="zoo",
+    fault="an unknown or misspelt hyperparameter in the YAML or `-params`",
+    outcome="`ValueError` naming it with the closest key, before any environment or folder is made",
+)
 def test_a_key_the_algorithm_does_not_accept_fails_before_anything_is_built(params, message, tmp_path):
     with (
         mock.patch.object(KFACExperimentManager, "create_envs") as create_envs,
@@ -319,6 +324,11 @@ def test_an_unknown_key_in_a_yaml_file_is_named_with_its_file(tmp_path):
         _manager("pposgd", "CartPole-v1", tmp_path, config=str(conf)).setup_experiment()
 
 
+@pytest.mark.fault(
+    family="zoo",
+    fault="a run resumed (`-i`) or replayed (`enjoy --load-last-checkpoint`) from a checkpoint of a normalized environment",
+    outcome="the checkpoints carry the VecNormalize statistics; the replay uses them",
+)
 def test_checkpoints_carry_the_vecnormalize_statistics_and_replay(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     main(
@@ -336,6 +346,11 @@ def test_checkpoints_carry_the_vecnormalize_statistics_and_replay(tmp_path, monk
     assert "rl_model_128_steps.zip" in capsys.readouterr().out
 
 
+@pytest.mark.fault(
+    family="zoo",
+    fault="two runs started at once into one log folder",
+    outcome="each gets its own `<env>_<id>` folder",
+)
 def test_two_runs_started_together_into_one_log_folder_get_folders_of_their_own(tmp_path):
     # both managers pick their run id before either creates its folder, as two runs launched at once
     first, second = _manager("ppokfac", "CartPole-v1", tmp_path), _manager("ppokfac", "CartPole-v1", tmp_path)
