@@ -70,6 +70,15 @@ def page(found: list[Fault]) -> str:
         lines += [f"## {TITLES[family]}", "", "| fault | what happens | test |", "|---|---|---|"]
         lines += [f"| {f.fault} | {f.outcome} | `{f.test}` |" for f in rows]
         lines.append("")
+    lines += [
+        "## What belongs upstream",
+        "",
+        "Two of these are wrapped here for faults that start in the libraries below: rl-zoo3's checkpoints carry no",
+        "VecNormalize statistics (rl-baselines3-zoo#278, open), so `sb3-kfac train` adds them; SB3's `VecNormalize`",
+        "takes a NaN reward into its running return variance for good (no upstream issue found), so the algorithms",
+        "stop when every step is skipped instead of training on unchanged.",
+        "",
+    ]
     return "\n".join(lines)
 
 

@@ -100,8 +100,8 @@ class KFACExperimentManager(ExperimentManager):
     def create_callbacks(self) -> None:
         super().create_callbacks()
         if self.save_freq > 0 and self.normalize:
-            # rl-zoo3's checkpoints carry no VecNormalize statistics: a checkpoint resumed (-i) or replayed
-            # (enjoy --load-last-checkpoint) after a killed run would start its normalization anew
+            # rl-zoo3's checkpoints carry no VecNormalize statistics (rl-baselines3-zoo#278): a checkpoint resumed
+            # (-i) or replayed (enjoy --load-last-checkpoint) after a killed run would start its normalization anew
             for callback in self.callbacks:
                 if isinstance(callback, CheckpointCallback):
                     callback.save_vecnormalize = True
