@@ -251,10 +251,11 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
 
 @pytest.mark.fault(
     family="numerical",
-    fault="one NaN reward under `VecNormalize` (its return variance is NaN for good)",
+    fault="one NaN or inf reward under `VecNormalize` (its return variance is NaN for good)",
     outcome="training stops with an error naming VecNormalize instead of running on frozen; the parameters stay finite",
 )
-def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it():
+@pytest.mark.parametrize("bad", [float("nan"), float("inf")])
+def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it(bad):
     """One NaN reward makes VecNormalize's return variance NaN for good: every later update would do nothing."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -267,7 +268,7 @@ def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it()
         def step(self, action):
             obs, reward, terminated, truncated, info = self.env.step(action)
             self.count += 1
-            return obs, float("nan") if self.count == self.at else reward, terminated, truncated, info
+            return obs, bad if self.count == self.at else reward, terminated, truncated, info
 
     env = VecNormalize(DummyVecEnv([lambda: NanRewardAt(gym.make("Pendulum-v1"), at=40)]))
     model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0)

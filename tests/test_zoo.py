@@ -359,3 +359,31 @@ def test_two_runs_started_together_into_one_log_folder_get_folders_of_their_own(
     second.create_log_folder()
     assert first.save_path != second.save_path
     assert sorted(p.name for p in (tmp_path / "ppokfac").iterdir()) == ["CartPole-v1_1", "CartPole-v1_2"]
+
+
+@pytest.mark.fault(
+    family="zoo",
+    fault="a run resumed with `-i`, with the entry's settings or with changed ones in `-params`",
+    outcome=(
+        "the same settings resume the saved state, the adapted learning rate included; changed ones take effect in "
+        "the optimizer and are what the model saves"
+    ),
+)
+def test_resuming_with_i_keeps_the_adapted_rate_and_applies_what_is_changed(tmp_path):
+    base = ["train", "--algo", "ppokfac", "--env", "CartPole-v1", "-f", str(tmp_path), "-n", "128", "--seed", "0"]
+    main([*base, "-params", "n_steps:64"])
+    first = _run_dir(tmp_path, "ppokfac", "CartPole-v1") / "CartPole-v1.zip"
+    adapted = PPOKFAC.load(first).policy.optimizer.param_groups[0]["lr"]
+    assert adapted != 0.03
+
+    def resumed(*params: str) -> PPOKFAC:
+        runs = set((tmp_path / "ppokfac").iterdir())
+        main([*base, "-i", str(first), "-n", "64", "-params", "n_steps:64", *params])
+        (new,) = set((tmp_path / "ppokfac").iterdir()) - runs
+        return PPOKFAC.load(new / "CartPole-v1.zip")
+
+    same = resumed()
+    assert same.lr_schedule(1.0) == 0.03 and same.policy.optimizer.param_groups[0]["lr"] != 0.03  # adapted, resumed
+    changed = resumed("learning_rate:0.01", "kfac_kwargs:dict(damping=0.3)")
+    assert changed.kfac_kwargs["damping"] == 0.3 and changed.policy.optimizer.param_groups[0]["damping"] == 0.3
+    assert changed.lr_schedule(1.0) == 0.01

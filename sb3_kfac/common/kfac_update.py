@@ -326,7 +326,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
         ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs`` and ``adaptive_lr_kwargs`` (as rl-zoo3's ``-i``
         passes them) are merged into the saved ones, written into the optimizers, and are what the model then
-        reports and saves. Without them the saved state is resumed as it was, the adapted learning rate included.
+        reports and saves. Without them, or with the saved values, the saved state is resumed as it was, the adapted
+        learning rate included.
         """
         _check_zip(cls.__name__, path)
         given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
@@ -344,7 +345,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _apply_loaded_settings(self, given: dict[str, Any]) -> None:
         algorithm = type(self).__name__
-        if "learning_rate" in given:
+        # the saved initial rate given again (rl-zoo3's -i passes the whole entry): the adapted one is resumed
+        if "learning_rate" in given and not _same_rate(given["learning_rate"], self.learning_rate):
             self.learning_rate = given["learning_rate"]
             self._setup_lr_schedule()
             initial = _check_learning_rate(algorithm, self.learning_rate)
@@ -578,6 +580,15 @@ def _atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[
         os.replace(temporary, target)
     finally:
         temporary.unlink(missing_ok=True)
+
+
+def _same_rate(a: Any, b: Any) -> bool:
+    """Whether two learning rates are the same: equal floats, or the same schedule (rl-zoo3 wraps floats)."""
+
+    def value(rate: Any) -> Any:
+        return rate.val if isinstance(rate, ConstantSchedule) else rate
+
+    return value(a) == value(b)
 
 
 def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
