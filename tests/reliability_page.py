@@ -75,8 +75,8 @@ def page(found: list[Fault]) -> str:
         "",
         "Two of these are wrapped here for faults that start in the libraries below: rl-zoo3's checkpoints carry no",
         "VecNormalize statistics (rl-baselines3-zoo#278, open), so `sb3-kfac train` adds them; SB3's `VecNormalize`",
-        "takes a NaN reward into its running return variance for good (no upstream issue found), so the algorithms",
-        "stop when every step is skipped instead of training on unchanged.",
+        "takes a NaN or inf reward into its running return variance for good (no upstream issue found), so PPOKFAC",
+        "and ACKTR run `VecNormalizeGuard`, which any SB3 algorithm can take as a callback, PPOSGD included.",
         "",
     ]
     return "\n".join(lines)

@@ -251,16 +251,18 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
 
 @pytest.mark.fault(
     family="numerical",
-    fault="one NaN or inf reward under `VecNormalize` (its return variance is NaN for good)",
-    outcome="training stops with an error naming VecNormalize instead of running on frozen; the parameters stay finite",
+    fault="one NaN or inf reward under `VecNormalize` (alone, it would make the return variance NaN for good)",
+    outcome=(
+        "the poisoned statistics are rejected and kept as they were, with a warning; the poisoned update is skipped "
+        "and training goes on; nothing non-finite in the parameters or the saved statistics"
+    ),
 )
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
-def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it(bad):
-    """One NaN reward makes VecNormalize's return variance NaN for good: every later update would do nothing."""
+def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, tmp_path, caplog):
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    class NanRewardAt(gym.Wrapper):
+    class BadRewardAt(gym.Wrapper):
         def __init__(self, env: gym.Env, at: int) -> None:
             super().__init__(env)
             self.at, self.count = at, 0
@@ -270,9 +272,16 @@ def test_a_nan_reward_under_vecnormalize_stops_training_instead_of_freezing_it(b
             self.count += 1
             return obs, bad if self.count == self.at else reward, terminated, truncated, info
 
-    env = VecNormalize(DummyVecEnv([lambda: NanRewardAt(gym.make("Pendulum-v1"), at=40)]))
+    env = VecNormalize(DummyVecEnv([lambda: BadRewardAt(gym.make("Pendulum-v1"), at=40)]))
     model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0)
-    with pytest.raises(RuntimeError, match="VecNormalize"):
-        model.learn(16 * 30)
-    assert model.num_timesteps == 16 * 12  # updates 3 to 12 were all skipped: the poisoned rollout is the third
+    model.learn(16 * 3)  # the poison is in the third rollout
+    after_poison = [p.detach().clone() for p in model.policy.parameters()]
+    assert "VecNormalizeGuard: non-finite VecNormalize statistics" in caplog.text
+    assert model.policy.optimizer.skipped_steps >= 1
+    model.learn(16 * 10, reset_num_timesteps=False)
+    assert model.num_timesteps == 16 * 13  # no stop: training went on
+    assert any(not torch.equal(a, p) for a, p in zip(after_poison, model.policy.parameters()))
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
+    env.save(tmp_path / "vecnormalize.pkl")
+    saved = VecNormalize.load(tmp_path / "vecnormalize.pkl", DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    assert np.isfinite(saved.ret_rms.var).all() and np.isfinite(saved.obs_rms.var).all()

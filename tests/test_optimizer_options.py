@@ -145,7 +145,7 @@ def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(w
         (dict(params="part"), "params holds part of Linear '0'"),
         (dict(params="foreign"), "invalid params; allowed: trainable parameters of `model`"),
         (dict(params="none"), "invalid params: empty; allowed: trainable parameters of `model`"),
-        (dict(dampening=1.0), "invalid dampening=1.0; allowed: in \\[0, 1\\)"),
+        (dict(dampening=1.0), "invalid dampening=1.0; allowed: a float in \\[0, 1\\)"),
         (dict(free_curvature="diagonal"), "invalid free_curvature='diagonal'; allowed: one of \\('exact', 'damping'\\)"),
         (dict(weight_decay_mode="loss"), "invalid weight_decay_mode='loss'; allowed: one of \\('gradient', 'damping'\\)"),
         (dict(free_curvature="damping", damping=0.0), "invalid damping=0.0; allowed: > 0 \\(or weight_decay > 0\\)"),

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
+import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 logger = logging.getLogger(__name__)
@@ -93,3 +95,53 @@ class KLAdaptiveLR(BaseCallback):
 def _check(name: str, value: float, ok: bool, allowed: str) -> None:
     if not ok:
         raise ValueError(f"KLAdaptiveLR: invalid {name}={value!r}; allowed: {allowed}")
+
+
+class VecNormalizeGuard(BaseCallback):
+    """Keep ``VecNormalize``'s running statistics finite: reject a NaN or inf that would poison them for good.
+
+    One NaN or inf reward (or observation) enters VecNormalize's running return variance (or observation
+    statistics) and stays there: every later normalized reward is NaN and every later update would be skipped.
+    After each step this callback checks the statistics; non-finite ones are put back as they were at the start
+    of the rollout, with a warning, and the running returns that carried the NaN restart at 0. The rollout that
+    held the poison gives no step (its gradients are not finite); training goes on with the next one. PPOKFAC and
+    ACKTR add it to ``learn()`` themselves when their environment is normalized.
+    """
+
+    def __init__(self, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.rejected = 0  # how many times the statistics were put back
+        self._saved: list[tuple[Any, np.ndarray, np.ndarray, float]] = []
+
+    def _statistics(self) -> list[Any]:
+        env = self.model.get_vec_normalize_env()
+        if env is None:
+            return []
+        obs_rms = list(env.obs_rms.values()) if isinstance(env.obs_rms, dict) else [env.obs_rms]
+        return [*obs_rms, env.ret_rms]
+
+    def _on_rollout_start(self) -> None:
+        statistics = self._statistics()
+        if all(_finite_rms(rms) for rms in statistics):
+            self._saved = [(rms, rms.mean.copy(), rms.var.copy(), rms.count) for rms in statistics]
+
+    def _on_training_start(self) -> None:
+        self._on_rollout_start()
+
+    def _on_step(self) -> bool:
+        statistics = self._statistics()
+        if statistics and not all(_finite_rms(rms) for rms in statistics):
+            for rms, mean, var, count in self._saved:
+                rms.mean, rms.var, rms.count = mean.copy(), var.copy(), count
+            env = self.model.get_vec_normalize_env()
+            env.returns[~np.isfinite(env.returns)] = 0.0  # type: ignore[union-attr]
+            self.rejected += 1
+            logger.warning(
+                "VecNormalizeGuard: non-finite VecNormalize statistics (a NaN or inf reward or observation) rejected; "
+                "kept as they were at the start of the rollout"
+            )
+        return True
+
+
+def _finite_rms(rms: Any) -> bool:
+    return bool(np.isfinite(rms.mean).all() and np.isfinite(rms.var).all() and np.isfinite(rms.count))

@@ -42,7 +42,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, explained_variance
 from torch import Tensor
 
-from sb3_kfac.common.callbacks import KLAdaptiveLR
+from sb3_kfac.common.callbacks import KLAdaptiveLR, VecNormalizeGuard
 from sb3_kfac.common.critic import (
     CRITIC_FIT_DEFAULTS,
     CRITIC_FITS,
@@ -444,11 +444,17 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.logger.record("train/learning_rate", self.policy.optimizer.param_groups[0]["lr"])
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        if self.adaptive_lr and not _contains_kl_adaptive(callback):
+        ours: list[BaseCallback] = []
+        # first, so that no later callback (a checkpoint) sees poisoned statistics
+        if self.get_vec_normalize_env() is not None and not _contains(callback, VecNormalizeGuard):
+            ours.append(VecNormalizeGuard())
+        if self.adaptive_lr and not _contains(callback, KLAdaptiveLR):
+            ours.append(KLAdaptiveLR(**self.adaptive_lr_kwargs))
+        if ours:
             others = [] if callback is None else callback if isinstance(callback, list) else [callback]
             # plain functions are SB3's old-style callbacks: ConvertCallback is how SB3 itself runs them
             converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
-            callback = [KLAdaptiveLR(**self.adaptive_lr_kwargs), *converted]
+            callback = [*ours, *converted]
         return super()._init_callback(callback, progress_bar)
 
     @property
@@ -527,12 +533,12 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.logger.record("train/rejected_statistics", optimizer.rejected_statistics)
 
 
-def _contains_kl_adaptive(callback: object) -> bool:
-    if isinstance(callback, KLAdaptiveLR):
+def _contains(callback: object, kind: type[BaseCallback]) -> bool:
+    if isinstance(callback, kind):
         return True
     if isinstance(callback, CallbackList):
-        return _contains_kl_adaptive(callback.callbacks)
-    return isinstance(callback, list) and any(_contains_kl_adaptive(c) for c in callback)
+        return _contains(callback.callbacks, kind)
+    return isinstance(callback, list) and any(_contains(c, kind) for c in callback)
 
 
 # load()'s keywords that _apply_loaded_settings writes into the loaded optimizers
