@@ -112,6 +112,7 @@ class VecNormalizeGuard(BaseCallback):
         super().__init__(verbose)
         self.rejected = 0  # how many times the statistics were put back
         self._saved: list[tuple[Any, np.ndarray, np.ndarray, float]] = []
+        self._watched: list[Any] = []  # the running statistics of the model's VecNormalize
 
     def _statistics(self) -> list[Any]:
         env = self.model.get_vec_normalize_env()
@@ -121,16 +122,16 @@ class VecNormalizeGuard(BaseCallback):
         return [*obs_rms, env.ret_rms]
 
     def _on_rollout_start(self) -> None:
-        statistics = self._statistics()
-        if all(_finite_rms(rms) for rms in statistics):
-            self._saved = [(rms, rms.mean.copy(), rms.var.copy(), rms.count) for rms in statistics]
+        # looked up once per rollout, not on every step of the rollout loop
+        self._watched = self._statistics()
+        if all(_finite_rms(rms) for rms in self._watched):
+            self._saved = [(rms, rms.mean.copy(), rms.var.copy(), rms.count) for rms in self._watched]
 
     def _on_training_start(self) -> None:
         self._on_rollout_start()
 
     def _on_step(self) -> bool:
-        statistics = self._statistics()
-        if statistics and not all(_finite_rms(rms) for rms in statistics):
+        if self._watched and not all(_finite_rms(rms) for rms in self._watched):
             for rms, mean, var, count in self._saved:
                 rms.mean, rms.var, rms.count = mean.copy(), var.copy(), count
             env = self.model.get_vec_normalize_env()
