@@ -81,3 +81,36 @@ groups:
         critic_fit: kfac
         critic_kfac_kwargs: {weight_decay_mode: damping}
         adaptive_lr_kwargs: {delta: 0.01}
+  # The second stage: the screen's candidate that keeps train() within 0.15 of PPOSGD's (5 K-FAC critic steps, not
+  # the reference's 25, which cost 0.3-0.5), 1M steps x 5 seeds against PPOSGD's 1M-step runs of report.yml.
+  final_ppokfac:
+    algos: [ppokfac]
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants: &candidate
+      kfac_critic_5+delta_0.01+log_std_damping:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping}
+  final_ppokfac_seeds_3_4:
+    algos: [ppokfac]
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [3, 4]
+    n_timesteps: 1000000
+    variants: *candidate
+  # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
+  final_pposgd_reacher_seeds_3_4:
+    algos: [pposgd]
+    envs: [Reacher-v5]
+    seeds: [3, 4]
+    n_timesteps: 1000000
+  # ACKTR with the same changes, against the published ACKTR figures at 1M steps
+  final_acktr:
+    algos: [acktr]
+    envs: [Hopper-v5, Reacher-v5, InvertedDoublePendulum-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants: *candidate
