@@ -49,6 +49,14 @@ MIN_SEEDS = 3
 DEFAULTS = ("ppokfac", "default")
 PPOSGD = ("pposgd", "default")
 ALPHA = 0.05
+FINAL_BUDGET = 1_000_000
+FINAL_SEEDS = 5
+FINAL_CHECKPOINTS = (250_000, 500_000, 1_000_000)
+# non-inferiority margin of the second stage, fixed before its runs: 10% of PPOSGD's mean (its absolute value)
+MARGIN = 0.10
+# the TD3 paper's Table 1 (Fujimoto et al. 2018): ACKTR's maximum average return over 1M steps, openai/baselines'
+# code on the v1 environments
+PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePendulum-v5": 9082.0}
 
 
 @dataclass
@@ -77,7 +85,8 @@ class Runs:
 
 
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
-    """Every finished run at least ``budget`` steps long; where a setting has runs of exactly that length, only those."""
+    """Every finished run at least ``budget`` steps long, one per seed: the run of exactly that length where a seed has one,
+    else its shortest longer run (read up to ``budget``)."""
     found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
@@ -93,8 +102,10 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
         found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times))
     settings = {}
     for key, runs in found.items():
-        exact = [r for r in runs if r[0] == budget]
-        chosen = sorted(exact or runs, key=lambda r: r[1])
+        by_seed: dict[int, tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {}
+        for run in sorted(runs, key=lambda r: -r[0]):  # shortest last: it wins
+            by_seed[run[1]] = run
+        chosen = [by_seed[seed] for seed in sorted(by_seed)]
         settings[key] = Runs(
             *key, [r[1] for r in chosen], [r[0] for r in chosen], [r[2] for r in chosen], [r[3] for r in chosen]
         )
@@ -123,6 +134,16 @@ def measures(curve: tuple[np.ndarray, np.ndarray], budget: int) -> dict[str, flo
 
 
 MEASURES = {"auc": "AUC", "half": "R@T/2", "end": "R@T"}
+
+
+def at(runs: Runs, step: int) -> np.ndarray:
+    """Each seed's curve at ``step``."""
+    return np.array([float(np.interp(step, *curve)) for curve in runs.curves])
+
+
+def max_average(runs: Runs, budget: int) -> float:
+    """The maximum over the grid of the mean curve over seeds: the TD3 paper's "max average return"."""
+    return float(np.array([np.interp(grid(budget), *curve) for curve in runs.curves]).mean(0).max())
 
 
 def train_time(runs: Runs, budget: int) -> float | None:
@@ -158,6 +179,22 @@ def holm(pvalues: list[float]) -> list[float]:
     return adjusted
 
 
+def not_inferior(a: np.ndarray, b: np.ndarray, margin: float, alpha: float) -> tuple[float, bool]:
+    """Welch's one-sided (1 − alpha) lower bound on mean a − mean b, and whether it lies above −margin."""
+    if a.std() == 0 and b.std() == 0:
+        low = float(a.mean() - b.mean())
+    else:
+        low = float(stats.ttest_ind(a, b, equal_var=False, alternative="greater").confidence_interval(1 - alpha)[0])
+    return low, low > -margin
+
+
+def verdict(difference: float, adjusted_p: float, non_inferior: bool) -> str:
+    """Ahead or behind where Holm's correction separates the two; else not inferior at the margin, or undecided."""
+    if adjusted_p < ALPHA:
+        return "ahead" if difference > 0 else "behind"
+    return "not inferior" if non_inferior else "undecided"
+
+
 def gap_closed(variant: float, defaults: float, pposgd: float) -> float:
     """0 at the defaults' value, 1 at PPOSGD's (NaN when the two do not differ)."""
     gap = pposgd - defaults
@@ -191,9 +228,26 @@ def plot(env: str, settings: list[Runs], budget: int, path: Path) -> None:
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:
-    """The variants of the ablation's sweep file: the family of comparisons (runs of other sweeps stay out of it)."""
+    """The variants of the ablation's screen: the family of comparisons (runs of other sweeps stay out of it)."""
     groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return {variant for group in groups.values() for variant in group.get("variants", {})}
+    return {
+        variant
+        for group in groups.values()
+        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET
+        for variant in group.get("variants", {})
+    }
+
+
+def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
+    """The (algorithm, variant) pairs of the ablation's second stage: its groups of 1M steps or more."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return {
+        (algo, variant)
+        for group in groups.values()
+        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
+        for variant in group.get("variants", {})
+        for algo in group["algos"]
+    }
 
 
 def screen_rows(
@@ -237,7 +291,135 @@ def screen_rows(
     return [reference, defaults, *chosen], lines + [""]
 
 
-def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Path, variants: set[str]) -> None:
+def _k(step: int) -> str:
+    return f"{step // 1000}k" if step < 1_000_000 else f"{step / 1e6:g}M"
+
+
+def final_rows(
+    settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int
+) -> tuple[list[str], dict[str, list[Runs]]]:
+    """The second stage's table: PPOKFAC's candidates against PPOSGD at ``budget`` steps on each environment.
+
+    The family of Holm's correction is every comparison of the table that has its seeds (candidate ×
+    environment × {AUC, R@T}); a candidate is *not inferior* where Welch's one-sided lower bound on the
+    difference, at the Bonferroni level over the same family, lies above −MARGIN × |PPOSGD's mean|.
+    """
+    chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
+    compared: list[tuple[str, str, Runs, Runs]] = []  # (env, measure, candidate, PPOSGD) with their seeds
+    for env in ENVS:
+        reference = settings.get((*PPOSGD, env))
+        for variant in chosen:
+            runs = settings.get(("ppokfac", variant, env))
+            if reference is not None and runs is not None and min(runs.n, reference.n) >= FINAL_SEEDS:
+                compared += [(env, measure, runs, reference) for measure in ("auc", "end")]
+    tests = [welch(per_seed(r, budget, m), per_seed(ref, budget, m)) for _, m, r, ref in compared]
+    adjusted = holm([t[3] for t in tests])
+    results = {}
+    for (env, measure, runs, reference), test, p_value in zip(compared, tests, adjusted):
+        mine, theirs = per_seed(runs, budget, measure), per_seed(reference, budget, measure)
+        low, ok = not_inferior(mine, theirs, MARGIN * abs(theirs.mean()), ALPHA / len(compared))
+        results[(env, measure, runs.variant)] = (test, p_value, low, verdict(test[0], p_value, ok))
+    header = "| env | setting | seeds | AUC mean [95% CI] | " + " | ".join(f"R@{_k(c)}" for c in FINAL_CHECKPOINTS)
+    lines = [
+        header + " | ΔAUC vs PPOSGD [95% CI], Holm p, NI bound | ΔR@1M vs PPOSGD [95% CI], Holm p, NI bound |",
+        "|---|---|---|---|" + "---|" * len(FINAL_CHECKPOINTS) + "---|---|",
+    ]
+    shown: dict[str, list[Runs]] = {}
+    for env in ENVS:
+        rows = [settings.get((*PPOSGD, env)), settings.get((*DEFAULTS, env))]
+        rows += [settings.get(("ppokfac", variant, env)) for variant in chosen]
+        present = [r for r in rows if r is not None]
+        if len(present) < 3 or rows[0] is None:
+            continue
+        shown[env] = present
+        for runs in present:
+            auc = per_seed(runs, budget, "auc")
+            low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
+            cells = [env, runs.label, str(runs.n), f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]"]
+            cells += [fmt(at(runs, c).mean()) for c in FINAL_CHECKPOINTS]
+            for measure in ("auc", "end"):
+                found = results.get((env, measure, runs.variant)) if runs.algo == "ppokfac" else None
+                if found is None:
+                    waiting = runs.algo == "ppokfac" and runs.variant != "default"
+                    cells.append(f"*(needs {FINAL_SEEDS} seeds of both)*" if waiting else "")
+                    continue
+                (d, lo, hi, _), p_value, ni_low, word = found
+                cells.append(f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {p_value:.2f}, {fmt(ni_low)}: **{word}**")
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""], shown
+
+
+def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int) -> list[str]:
+    """ACKTR's defaults and candidates at ``budget`` steps beside the TD3 paper's ACKTR figures."""
+    variants = ["default", *sorted(variant for algo, variant in candidates if algo == "acktr")]
+    lines = [
+        f"| env | setting | seeds | R@{_k(budget)} mean [95% CI] | max average return | published (TD3 paper) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for env, published in PUBLISHED_ACKTR.items():
+        for variant in variants:
+            runs = settings.get(("acktr", variant, env))
+            if runs is None:
+                continue
+            end = at(runs, budget)
+            low, high = (
+                stats.ttest_1samp(end, 0.0).confidence_interval(0.95) if end.std() > 0 and runs.n > 1 else (end[0], end[0])
+            )
+            label = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
+            cells = [env, label, str(runs.n), f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]"]
+            cells += [fmt(max_average(runs, budget)), f"{published:g}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def final_section(
+    settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int, figures: Path
+) -> list[str]:
+    lines = [
+        f"## The second stage: {_k(budget)} steps × {FINAL_SEEDS} seeds against PPOSGD",
+        "",
+        "The screen's candidate whose `train()` stays within 0.15 of PPOSGD's (5 K-FAC steps for the critic",
+        "per batch instead of the reference's 25, which cost 0.3–0.5 of PPOSGD's `train()`), against PPOSGD's",
+        f"and the 0.2.0 defaults' {_k(budget)}-step runs of {{doc}}`results` (`benchmarks/sweeps/ablation.yml`, groups",
+        "`final_*`). The verdict, fixed before the runs: on each environment and measure, Welch's test against",
+        "PPOSGD with Holm's correction over the table's comparisons; *ahead* or *behind* where it separates the",
+        "two; else *not inferior* where Welch's one-sided lower bound on the difference (at the Bonferroni",
+        f"level over the same comparisons) lies above −{MARGIN:.0%} of PPOSGD's mean (its absolute value), and",
+        "*undecided* otherwise. NI bound: that lower bound.",
+        "",
+    ]
+    if not any(algo == "ppokfac" for algo, _ in candidates):
+        return lines + ["*(no second-stage runs yet)*", ""]
+    table, shown = final_rows(settings, candidates, budget)
+    if not shown:
+        lines += ["*(no second-stage runs yet)*", ""]
+    else:
+        lines += table
+        for env, rows in shown.items():
+            name = f"final_{env.split('-')[0].lower()}.png"
+            plot(env, rows, budget, figures / name)
+            lines += [f"![{env}, {_k(budget)} steps](ablation/{name})", ""]
+    lines += [
+        "### ACKTR against the published ACKTR",
+        "",
+        "ACKTR (PPOKFAC's update with one epoch and A2C's loss) with the same changes, on the environments where",
+        "the TD3 paper (Fujimoto et al. 2018, Table 1) gives the ACKTR of openai/baselines: there the maximum over",
+        "the learning curve of the average over 10 seeds of evaluation returns, on the v1 environments. Ours: the",
+        "mean return of the last 100 training episodes on v5, and the maximum of its mean over seeds. A rough",
+        "scale, not a test: the versions, the measure and the seeds differ.",
+        "",
+    ]
+    return lines + acktr_rows(settings, candidates, budget)
+
+
+def write_page(
+    settings: dict[tuple[str, str, str], Runs],
+    budget: int,
+    out: Path,
+    variants: set[str],
+    final: dict[tuple[str, str, str], Runs] | None = None,
+    candidates: set[tuple[str, str]] = frozenset(),  # type: ignore[assignment]
+) -> None:
     figures = out.parent / "ablation"
     n_runs = sum(s.n for s in settings.values() if s.env in ENVS and s.variant in variants)
     lines = [
@@ -331,8 +513,10 @@ def write_page(settings: dict[tuple[str, str, str], Runs], budget: int, out: Pat
             cells.append(f"{mine / theirs:.3f} ({runs.n})" if mine is not None and theirs and runs is not None else "—")
         label = "PPOKFAC 0.2.0 defaults" if variant == "default" else variant
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("")
+    if final is not None:
+        lines += final_section(final, candidates, FINAL_BUDGET, figures)
     lines += [
-        "",
         "## How to replicate",
         "",
         "```bash",
@@ -354,7 +538,8 @@ def main() -> None:
     parser.add_argument("--sweep", type=Path, default=SWEEP, help="the sweep file whose variants are compared")
     args = parser.parse_args()
     settings = load(args.results, args.budget)
-    write_page(settings, args.budget, args.out, ablation_variants(args.sweep))
+    final = load(args.results, FINAL_BUDGET)
+    write_page(settings, args.budget, args.out, ablation_variants(args.sweep), final, final_settings(args.sweep))
     print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
 
 

@@ -78,3 +78,60 @@ def test_the_page_ranks_variants_by_the_gap_they_close(tmp_path):
     )
     assert "Not ranked yet (fewer than 3 seeds on some environment): unfinished." in page
     assert (tmp_path / "ablation" / "hopper.png").is_file()
+
+
+def test_the_non_inferiority_bound_is_welch_s_one_sided_interval():
+    a, b = np.array([10.0, 12.0, 11.0, 13.0, 9.0]), np.array([11.0, 12.5, 14.0, 12.0, 13.5])
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))  # Welch–Satterthwaite
+    expected = a.mean() - b.mean() - stats.t.ppf(1 - 0.01, df) * np.sqrt(va + vb)
+    low, ok = ablation.not_inferior(a, b, margin=3.0, alpha=0.01)
+    assert low == pytest.approx(expected)
+    assert ok == (expected > -3.0)
+    assert not ablation.not_inferior(a, b, margin=0.1, alpha=0.01)[1]
+
+
+def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    levels = {"Reacher-v5": 3000.0, "Hopper-v5": 1000.0, "HalfCheetah-v5": 1999.0}  # ahead, behind, level
+    for env, level in levels.items():
+        for seed in range(5):
+            jitter = (seed - 2) * 5.0
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)
+            write_run(results, "ppokfac", "default", env, seed, 1_000_000, 500 + jitter)
+            write_run(results, "ppokfac", "candidate", env, seed, 1_000_000, level + jitter)
+    for seed in range(3):
+        write_run(results, "acktr", "candidate", "Hopper-v5", seed, 1_000_000, 2500 + seed)
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text(
+        "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
+        "  final_acktr:\n    algos: [acktr]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
+    )
+    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate"), ("acktr", "candidate")}
+    assert ablation.ablation_variants(sweep_file) == set()  # the second stage is not in the screen's family
+    out = tmp_path / "ablation.md"
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
+    stage = out.read_text().split("## The second stage")[1]
+    rows = {line.split(" | ")[0][2:]: line for line in stage.splitlines() if "| candidate |" in line}
+    assert rows["Reacher-v5"].count("**ahead**") == 2
+    assert rows["Hopper-v5"].count("**behind**") == 2
+    assert rows["HalfCheetah-v5"].count("**not inferior**") == 2
+    # linear curves: R@250k is a quarter of the level
+    assert "| Reacher-v5 | candidate | 5 | " in stage and " | 750 | 1500 | 3000 | " in rows["Reacher-v5"]
+    acktr = stage.split("### ACKTR")[1]
+    # the maximum of the mean curve of 2500, 2501, 2502 at its end; the published 2428 beside it
+    assert "| Hopper-v5 | ACKTR candidate | 3 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr
+    assert (tmp_path / "ablation" / "final_hopper.png").is_file()
+
+
+def test_a_seed_without_a_run_of_the_budget_s_length_counts_with_a_longer_one(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    write_run(results, "ppokfac", "v", "Hopper-v5", 0, 500_000, 1000)
+    write_run(results, "ppokfac", "v", "Hopper-v5", 0, 1_000_000, 9999)  # seed 0 has its 500k run: not this one
+    write_run(results, "ppokfac", "v", "Hopper-v5", 1, 1_000_000, 2000)  # read up to 500k: 1000 there
+    runs = ablation.load(results, 500_000)[("ppokfac", "v", "Hopper-v5")]
+    assert runs.seeds == [0, 1] and runs.lengths == [500_000, 1_000_000]
+    assert ablation.per_seed(runs, 500_000, "end") == pytest.approx([1000, 1000], rel=1e-2)
