@@ -88,12 +88,14 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
         if groups and group_name not in groups:
             continue
         variants = group.get("variants") or {"default": {}}
+        base = group.get("base") or {}  # per algorithm: the settings its runs start from, under the variant's
         # environments outermost: an environment's seeds finish together, so its comparisons come first
         for env in group["envs"]:
             for seed in group["seeds"]:
                 for variant, overrides in variants.items():
                     for algo in group["algos"]:
-                        runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, dict(overrides or {})))
+                        settings = {**(base.get(algo) or {}), **(overrides or {})}
+                        runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, settings))
     return list(runs)
 
 

@@ -10,6 +10,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
+from sb3_kfac.common.critic import split_parameters
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
@@ -208,12 +209,16 @@ def test_a_learning_rate_outside_the_kl_rule_s_bounds_is_told(learning_rate):
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize("critic_fit", ["auto", "joint"])
 @pytest.mark.fault(
     family="numerical",
     fault="every K-FAC step of many updates skipped (NaN advantages)",
-    outcome="after 10 updates in a row, `learn()` raises an error naming the last reason; the parameters are as they were",
+    outcome=(
+        "after 10 updates in a row, `learn()` raises an error naming the last reason; the actor's parameters are as they "
+        "were (a critic fitted apart goes on fitting the finite returns)"
+    ),
 )
-def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
+def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo, critic_fit):
     class PoisonedAdvantages(BaseCallback):
         def _on_step(self) -> bool:
             return True
@@ -221,13 +226,15 @@ def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo):
         def _on_rollout_end(self) -> None:
             self.model.rollout_buffer.advantages[:] = np.nan  # every gradient is NaN from here on
 
-    model = algo("MlpPolicy", "Pendulum-v1", n_steps=16, seed=0)
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=16, seed=0, critic_fit=critic_fit)
     model.learn(16)  # one good update first
-    before = [p.detach().clone() for p in model.policy.parameters()]
+    actor, critic = split_parameters(model.policy) if model.critic_fit != "joint" else (list(model.policy.parameters()), [])
+    before = [p.detach().clone() for p in actor]
     with pytest.raises(RuntimeError, match=r"every K-FAC step of the last 10 updates was skipped \(non-finite gradient"):
         model.learn(16 * 20, callback=PoisonedAdvantages(), reset_num_timesteps=False)
     assert model.num_timesteps == 16 * 11  # it stopped at the tenth poisoned update, not at the end
-    assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
+    assert all(torch.equal(a, p) for a, p in zip(before, actor))
+    assert all(torch.isfinite(p).all() for p in critic)
 
 
 @pytest.mark.fault(

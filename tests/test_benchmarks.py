@@ -366,3 +366,26 @@ def test_the_humanoid_section_says_what_was_run_and_what_the_report_s_length_wou
         "end), where the report has PPOKFAC behind until about 4M; fewer than 3 seeds give no verdict. 10M steps with 3 "
         "seeds: about 20 h of this machine."
     )
+
+
+def test_a_sweep_group_s_base_settings_apply_to_their_algorithm_under_each_variant(tmp_path):
+    sweep_file = tmp_path / "sweep.yml"
+    sweep_file.write_text(
+        "groups:\n  g:\n    algos: [ppokfac, pposgd]\n    envs: [Hopper-v5]\n    seeds: [0]\n    n_timesteps: 1000\n"
+        "    base: {ppokfac: {critic_fit: joint, gae_lambda: 0.9}}\n"
+        "    variants:\n      plain: {}\n      lam: {gae_lambda: 0.97}\n"
+    )
+    runs = {(r.algo, r.variant): r for r in sweep.load_sweep(sweep_file, None)}
+    assert runs[("ppokfac", "plain")].overrides == {"critic_fit": "joint", "gae_lambda": 0.9}
+    assert runs[("ppokfac", "lam")].overrides == {"critic_fit": "joint", "gae_lambda": 0.97}  # the variant's wins
+    assert runs[("pposgd", "lam")].overrides == {"gae_lambda": 0.97}
+    assert runs[("ppokfac", "plain")].name == "ppokfac__Hopper-v5__plain__1k__s0"  # the base is not in the name
+
+
+def test_the_report_s_sweep_runs_ppokfac_and_acktr_with_the_report_s_settings():
+    from sb3_kfac import report_settings
+
+    runs = [r for r in sweep.load_sweep(BENCHMARKS / "sweeps" / "report.yml", None) if r.algo in ("ppokfac", "acktr")]
+    assert runs and all(r.overrides == report_settings() for r in runs if r.variant == "default")
+    delta = [r for r in runs if r.variant == "delta_0.01"]
+    assert delta and all(r.overrides == {**report_settings(), "adaptive_lr_kwargs": {"delta": 0.01}} for r in delta)

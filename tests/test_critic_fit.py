@@ -12,7 +12,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.utils import set_random_seed
 from torch import nn
 
-from sb3_kfac import ACKTR, PPOKFAC
+from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer, report_settings
 from sb3_kfac.common.critic import fit_critic
 from tests.oracles import damped_kron_solve, homogeneous, kfac_factors, trust_scale
 from tests.test_save_load import assert_same_tensors
@@ -147,9 +147,12 @@ class LinearExtractor(BaseFeaturesExtractor):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(critic_fit="sgd"), "invalid critic_fit='sgd'; allowed: one of \\('joint', 'kfac', 'adam'\\)"),
-        (dict(critic_learning_rate=1e-3), "invalid critic_learning_rate=0.001; allowed: None with critic_fit='joint'"),
-        (dict(n_critic_epochs=5), "invalid n_critic_epochs=5; allowed: None with critic_fit='joint'"),
+        (dict(critic_fit="sgd"), "invalid critic_fit='sgd'; allowed: one of \\('auto', 'joint', 'kfac', 'adam'\\)"),
+        (
+            dict(critic_fit="joint", critic_learning_rate=1e-3),
+            "invalid critic_learning_rate=0.001; allowed: None with critic_fit='joint'",
+        ),
+        (dict(critic_fit="joint", n_critic_epochs=5), "invalid n_critic_epochs=5; allowed: None with critic_fit='joint'"),
         (dict(critic_fit="adam", critic_kfac_kwargs={}), "invalid critic_kfac_kwargs=\\{\\}; allowed: None unless"),
         (dict(critic_fit="adam", critic_learning_rate=0.0), "invalid critic_learning_rate=0.0; allowed: a finite float > 0"),
         (dict(critic_fit="kfac", critic_learning_rate=float("inf")), "invalid critic_learning_rate=inf"),
@@ -230,3 +233,76 @@ def test_a_batch_norm_extractor_is_split_without_touching_its_statistics():
     for extractor in (model.policy.pi_features_extractor, model.policy.vf_features_extractor):
         assert extractor.norm.num_batches_tracked.item() == 0
     model.learn(64)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo):
+    separate = algo("MlpPolicy", "Pendulum-v1", n_steps=64)
+    assert separate.critic_fit == "kfac" and isinstance(separate.critic_optimizer, KFACOptimizer)
+    critic_modules = {id(h.module) for h in separate.critic_optimizer.registration.module_helpers}
+    value_layers = [*separate.policy.mlp_extractor.value_net, separate.policy.value_net]
+    assert critic_modules == {id(m) for m in value_layers if isinstance(m, nn.Linear)}
+    # a features extractor with parameters, shared by both heads (SB3's default for CnnPolicy): one joint optimizer
+    shared = algo("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=dict(features_extractor_class=LinearExtractor))
+    assert shared.critic_fit == "joint" and shared.critic_optimizer is None
+    assert id(shared.policy.value_net) in {id(h.module) for h in shared.policy.optimizer.registration.module_helpers}
+    shared.learn(64)
+
+
+@pytest.mark.fault(
+    family="settings",
+    fault="critic settings with `critic_fit='auto'` for a policy whose heads share parameters",
+    outcome="`ValueError` naming the settings that would not be used, the shared parameters and the two ways out",
+)
+def test_auto_with_a_shared_critic_refuses_critic_settings_it_would_not_use():
+    kwargs = dict(n_steps=64, policy_kwargs=dict(features_extractor_class=LinearExtractor))
+    with pytest.raises(ValueError, match=r"n_critic_epochs, critic_kfac_kwargs would not be used; pass policy_kwargs="):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, critic_kfac_kwargs=dict(damping=0.3), **kwargs)
+    PPOKFAC("MlpPolicy", "Pendulum-v1", critic_kfac_kwargs=dict(damping=0.1), **kwargs)  # the defaults: nothing lost
+
+
+def test_report_settings_are_sb3_kfac_0_2_0_s_defaults():
+    settings = report_settings()
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **settings)
+    assert model.critic_fit == "joint" and model.critic_optimizer is None
+    assert model.adaptive_lr_kwargs == {"delta": 0.002}
+    assert model.policy.optimizer.free_curvature == "exact"
+    settings["critic_fit"] = "adam"
+    assert report_settings()["critic_fit"] == "joint"  # a new dict each time
+
+
+@pytest.mark.fault(
+    family="saves",
+    fault="a model saved by sb3_kfac 0.2.0 (no `critic_fit` in its zip), loaded after the default became a separate critic",
+    outcome="it loads with its joint critic and trains on, its parameters and K-FAC state as saved",
+)
+def test_a_zip_from_before_the_separate_critic_loads_with_its_joint_critic(tmp_path):
+    import json
+    import zipfile
+
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="joint")
+    model.learn(64)
+    model.save(tmp_path / "new.zip")
+    with zipfile.ZipFile(tmp_path / "new.zip") as source, zipfile.ZipFile(tmp_path / "old.zip", "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                for key in (
+                    "critic_fit",
+                    "critic_learning_rate",
+                    "n_critic_epochs",
+                    "critic_batch_size",
+                    "critic_kfac_kwargs",
+                ):
+                    data.pop(key)
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    with open(tmp_path / "old.zip", "rb") as file:
+        for source in (tmp_path / "old.zip", file):
+            loaded = PPOKFAC.load(source, env=model.get_env())
+            assert loaded.critic_fit == "joint" and loaded.critic_optimizer is None
+            for a, b in zip(model.policy.parameters(), loaded.policy.parameters()):
+                assert torch.equal(a, b)
+            assert_same_tensors(model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict())
+    loaded.learn(64, reset_num_timesteps=False)

@@ -3,12 +3,20 @@
 import pytest
 import torch
 
-from sb3_kfac import ACKTR, PPOKFAC
+from sb3_kfac import ACKTR, PPOKFAC, report_settings
 
 
 @pytest.mark.parametrize("env_id", ["Pendulum-v1", "CartPole-v1"])
-def test_acktr_equals_ppokfac_with_one_epoch(env_id):
+@pytest.mark.parametrize("preset", ["defaults", "report"])
+def test_acktr_equals_ppokfac_with_one_epoch(env_id, preset):
     settings = dict(n_steps=256, seed=3, kfac_kwargs=dict(inv_update_freq=1))
+    # the defaults step log_std by its gradient over the damping (100x the gradient): the ratio's rounding, below,
+    # moves it by up to about 2e-5 over 3 updates, and the rollouts that follow by about 1e-6
+    atol = 1e-6
+    if preset == "report":
+        settings = {**report_settings(), **settings, "kfac_kwargs": dict(inv_update_freq=1, free_curvature="exact")}
+    else:
+        atol = 1e-5
     # 3 updates: the second and third start from adapted learning rates and running-average factors. Each model
     # is built (which seeds the global random generators) and trained before the next one is built.
     acktr = ACKTR("MlpPolicy", env_id, **settings)
@@ -25,6 +33,6 @@ def test_acktr_equals_ppokfac_with_one_epoch(env_id):
     moved = False
     for (name, a), b in zip(acktr.policy.named_parameters(), ppokfac.policy.parameters()):
         # PPO's ratio is exp(log π - log π_old) = 1 up to rounding: its gradient matches A2C's to float precision
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6, msg=lambda m, name=name: f"{name}: {m}")
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=atol, msg=lambda m, name=name: f"{name}: {m}")
         moved = moved or not torch.equal(a, initial[name])
     assert moved

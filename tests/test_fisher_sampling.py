@@ -31,6 +31,7 @@ def test_fisher_of_the_current_policy(algo, n_epochs):
         n_steps=2048,
         seed=0,
         vf_fisher_coef=vf_fisher_coef,
+        critic_fit="joint",  # the critic's term in the actor's Fisher
         kfac_kwargs=dict(stat_decay=0.0),
         **kwargs,
     )

@@ -2,10 +2,12 @@
 
 Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget:
 
-    CartPole-v1          PPOKFAC 40960 steps: 143, 245, 217   ACKTR 40960: 205, 162, 175   PPOSGD 20480: 171, 173, 176
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 243, 223, 223   ACKTR 40960: 132, 139, 143   PPOSGD 20480: 131, 149, 113
+    CartPole-v1          PPOKFAC 40960 steps: 226, 329, 305   ACKTR 40960: 325, 330, 336   PPOSGD 20480: 171, 173, 176
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 335, 313, 356   ACKTR 40960: 267, 260, 235   PPOSGD 20480: 131, 149, 113
 
-(PPOSGD's returns at 21504 steps, the nearest measured point to its budget.) Random play scores about 22 and 8.
+(PPOSGD's returns at 21504 steps, the nearest measured point to its budget; with sb3_kfac 0.2.0's defaults, now
+report_settings(): PPOKFAC 143, 245, 217 and 243, 223, 223, ACKTR 205, 162, 175 and 132, 139, 143.) Random play
+scores about 22 and 8.
 """
 
 import gymnasium as gym
@@ -22,11 +24,11 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
 @pytest.mark.parametrize(
     "algo, env_id, budget, threshold",
     [
-        (PPOKFAC, "CartPole-v1", 40960, 100),
-        (ACKTR, "CartPole-v1", 40960, 110),
+        (PPOKFAC, "CartPole-v1", 40960, 200),
+        (ACKTR, "CartPole-v1", 40960, 290),
         (PPOSGD, "CartPole-v1", 20480, 110),
-        (PPOKFAC, "InvertedPendulum-v5", 40960, 150),
-        (ACKTR, "InvertedPendulum-v5", 40960, 90),
+        (PPOKFAC, "InvertedPendulum-v5", 40960, 280),
+        (ACKTR, "InvertedPendulum-v5", 40960, 210),
         (PPOSGD, "InvertedPendulum-v5", 20480, 80),
     ],
 )
@@ -35,11 +37,6 @@ def test_reaches_the_return_threshold(algo, env_id, budget, threshold):
     model.learn(budget)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
     assert mean_return >= threshold, f"{algo.__name__} on {env_id}: {mean_return:.1f} < {threshold} after {budget} steps"
-
-
-# The settings that docs/ablation.md screens together: the critic fitted by Adam apart from the actor, δ = 0.01,
-# log_std preconditioned by the damping alone (its exact block moves it about 100× slower than the report's code)
-COMBINED = dict(critic_fit="adam", adaptive_lr_kwargs=dict(delta=0.01), kfac_kwargs=dict(free_curvature="damping"))
 
 
 def _identity_env(kind: str) -> gym.Env:
@@ -51,18 +48,18 @@ def _identity_env(kind: str) -> gym.Env:
     [
         (PPOKFAC, "discrete", 3000, {}, 90),
         (ACKTR, "discrete", 3000, {}, 90),
-        (PPOKFAC, "box", 3000, dict(n_steps=256, **COMBINED), 90),
-        (ACKTR, "box", 3500, dict(n_steps=256, **COMBINED), 85),
+        (PPOKFAC, "box", 3000, dict(n_steps=256), 90),
+        (ACKTR, "box", 3500, dict(n_steps=256), 65),
     ],
 )
 def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwargs, threshold):
     """SB3's own identity tests (test_identity.py: same envs, γ, budgets, deterministic evaluation over 20 episodes).
 
-    Seeds 0, 1, 2, evaluation return (100 is perfect): discrete, defaults: PPOKFAC 100, 100, 100; ACKTR 100, 100,
-    100 (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per update: PPOKFAC 100, 100, 100 with
-    COMBINED (72–85 with the 0.2.0 defaults, 100 with log_std's damping-only step alone); ACKTR 91.2, 93.2, 91.2
-    with COMBINED (61.8–100 without). SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults,
-    3500 steps: 84.8, 87.5, 74.0.
+    Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100 (SB3's
+    PPO and A2C at their defaults: 100 each). Box, 256 steps per update: PPOKFAC 100, 100, 95.9 (72–85 with
+    report_settings(), 100 with log_std's damping-only step alone); ACKTR 100, 67.3, 79.7 (61.8–100 with
+    report_settings(); 91.2, 93.2, 91.2 with the critic fitted by Adam). SB3's PPO with 256 steps per update:
+    88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
     """
     gamma = 0.4 if task == "discrete" else 0.95
     policy_kwargs = {} if task == "discrete" else dict(net_arch=[64, 64])
@@ -72,14 +69,14 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     assert mean_return >= threshold, f"{algo.__name__} on identity ({task}): {mean_return:.1f} < {threshold}"
 
 
-@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 90), (ACKTR, 85)])
+@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 95), (ACKTR, 85)])
 def test_learns_cartpole_at_short_settings(algo, threshold):
     """CartPole-v1, 256 steps per update, 10k steps, mean training return of the last 100 episodes.
 
-    Seeds 0, 1, 2 with COMBINED: PPOKFAC 100.2, 99.4, 127.6; ACKTR 92.2, 99.7, 99.4. With the 0.2.0 defaults:
+    Seeds 0, 1, 2: PPOKFAC 143.7, 104.3, 109.3; ACKTR 94.6, 108.3, 98.3. With report_settings() (0.2.0's defaults):
     PPOKFAC 89.7, 73.5, 89.2; ACKTR 67.8, 62.0, 76.4. SB3's PPO with 256 steps per update: 98.6, 98.7, 95.2; A2C at
     its defaults: 126.6, 66.8, 94.6.
     """
-    model = algo("MlpPolicy", "CartPole-v1", n_steps=256, seed=0, **COMBINED).learn(10_000)
+    model = algo("MlpPolicy", "CartPole-v1", n_steps=256, seed=0).learn(10_000)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
     assert mean_return >= threshold, f"{algo.__name__} on CartPole-v1: {mean_return:.1f} < {threshold}"

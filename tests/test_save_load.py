@@ -184,14 +184,19 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
 
 
 @pytest.mark.parametrize(
-    "kwargs, message",
+    "kwargs, message, saved",
     [
-        (dict(kfac_kwargs=dict(max_dense_dim=2)), "invalid kfac_kwargs max_dense_dim=2; allowed: the saved 1024"),
-        (dict(kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0"),
-        (dict(learning_rate=float("inf")), "invalid learning_rate=inf"),
-        (dict(critic_kfac_kwargs=dict(damping=0.3)), "invalid critic_kfac_kwargs={'damping': 0.3}; allowed: None unless"),
-        (dict(n_epochs=0), "invalid n_epochs=0"),
-        (dict(batch_size=1), "invalid batch_size=1 with normalize_advantage=True"),
+        (dict(kfac_kwargs=dict(max_dense_dim=2)), "invalid kfac_kwargs max_dense_dim=2; allowed: the saved 1024", {}),
+        (dict(kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0", {}),
+        (dict(critic_kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0", {}),
+        (dict(learning_rate=float("inf")), "invalid learning_rate=inf", {}),
+        (
+            dict(critic_kfac_kwargs=dict(damping=0.3)),
+            "invalid critic_kfac_kwargs={'damping': 0.3}; allowed: None unless",
+            dict(critic_fit="joint"),
+        ),
+        (dict(n_epochs=0), "invalid n_epochs=0", {}),
+        (dict(batch_size=1), "invalid batch_size=1 with normalize_advantage=True", {}),
     ],
 )
 @pytest.mark.fault(
@@ -202,8 +207,8 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     ),
     outcome="`ValueError` naming it",
 )
-def test_load_checks_what_it_is_given(kwargs, message, tmp_path):
-    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).save(tmp_path / "model.zip")
+def test_load_checks_what_it_is_given(kwargs, message, saved, tmp_path):
+    PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **saved).save(tmp_path / "model.zip")
     with pytest.raises(ValueError, match=re.escape(message)):
         PPOKFAC.load(tmp_path / "model.zip", **kwargs)
 

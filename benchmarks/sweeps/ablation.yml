@@ -6,10 +6,19 @@
 # are the first 500k steps of the 1M-step runs of benchmarks/sweeps/report.yml (PPOKFAC's 0.2.0 defaults,
 # PPOSGD), and of the 1M-step δ = 0.01 runs on Hopper: a K-FAC run's adapted learning rate does not depend on
 # the run's length, so its first 500k steps are those of a 500k-step run. PPOSGD's linear schedule does.
+#
+# Every variant names all of the settings that PPOKFAC's defaults changed after this ablation (critic_fit, its
+# steps, delta, log_std's curvature) over `base`, sb3_kfac 0.2.0's (the report's), so that a variant means the
+# same whatever the package's defaults are.
+report: &report
+  critic_fit: joint
+  adaptive_lr_kwargs: {delta: 0.002}
+  kfac_kwargs: {free_curvature: exact}
 groups:
   # the combination that the issue's two-seed check found level with PPOSGD, with either critic
   screen_combined:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 500000
@@ -21,12 +30,14 @@ groups:
       kfac_critic+delta_0.01+log_std_damping:
         critic_fit: kfac
         critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 25
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping}
   # the cost of the critic's fit: 25 K-FAC steps per batch (the reference's) make train() about 0.3 of PPOSGD's,
   # 10 Adam epochs of 64 about 0.6; fewer K-FAC steps, and Adam on larger minibatches, cost less
   screen_critic_steps:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 500000
@@ -46,22 +57,25 @@ groups:
   # one change at a time from the 0.2.0 defaults
   screen_single:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 500000
     variants:
       adam_critic: {critic_fit: adam}
-      kfac_critic: {critic_fit: kfac, critic_kfac_kwargs: {weight_decay_mode: damping}}
+      kfac_critic: {critic_fit: kfac, n_critic_epochs: 25, critic_kfac_kwargs: {weight_decay_mode: damping}}
       log_std_damping: {kfac_kwargs: {free_curvature: damping}}
-      momentum_dampened: {kfac_kwargs: {dampening: 0.9}}
-      weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping}}
+      momentum_dampened: {kfac_kwargs: {dampening: 0.9, free_curvature: exact}}
+      weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping, free_curvature: exact}}
       gae_lambda_0.97: {gae_lambda: 0.97}
       no_reward_norm: {normalize: "{'norm_obs': True, 'norm_reward': False}"}
       time_feature: {env_wrapper: [sb3_contrib.common.wrappers.TimeFeatureWrapper]}
-      previous_obs: {env_wrapper: [{gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}}]}
+      previous_obs:
+        env_wrapper: [{gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}}]
   # δ = 0.01 alone: Hopper's runs are the 1M-step ones of report.yml (group trust_region_radius)
   screen_single_delta:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Reacher-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 500000
@@ -70,6 +84,7 @@ groups:
   # the combination built up one step at a time
   screen_cumulative:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 500000
@@ -79,12 +94,14 @@ groups:
         adaptive_lr_kwargs: {delta: 0.01}
       kfac_critic+delta_0.01:
         critic_fit: kfac
+        n_critic_epochs: 25
         critic_kfac_kwargs: {weight_decay_mode: damping}
         adaptive_lr_kwargs: {delta: 0.01}
   # The second stage: the screen's candidate that keeps train() within 0.15 of PPOSGD's (5 K-FAC critic steps, not
   # the reference's 25, which cost 0.3-0.5), 1M steps x 5 seeds against PPOSGD's 1M-step runs of report.yml.
   final_ppokfac:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
@@ -97,6 +114,7 @@ groups:
         kfac_kwargs: {free_curvature: damping}
   final_ppokfac_seeds_3_4:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
     seeds: [3, 4]
     n_timesteps: 1000000

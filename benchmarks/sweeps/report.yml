@@ -3,16 +3,25 @@
 # the keys it names, as `-params` would. A run shared by several groups (same algo, env, variant, seed and
 # length) is run once: the epochs and batch-size groups reuse the sample-complexity runs for ACKTR
 # (1 epoch) and for PPOKFAC's defaults (2 epochs, 2048 steps).
+#
+# PPOKFAC and ACKTR run with the report's settings (sb3_kfac 0.2.0's defaults, sb3_kfac.report_settings()): `base`
+# gives them to every run of a group, under its variant's own keys.
+report: &report
+  critic_fit: joint
+  adaptive_lr_kwargs: {delta: 0.002}
+  kfac_kwargs: {free_curvature: exact}
 groups:
   # 1. sample complexity: PPOKFAC, PPOSGD and ACKTR, 3 seeds first
   sample_complexity:
     algos: [ppokfac, pposgd, acktr]
+    base: {ppokfac: *report, acktr: *report}
     envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
   # 3. epochs: 1 is ACKTR (above), 2 is PPOKFAC's default (above)
   epochs:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
@@ -22,6 +31,7 @@ groups:
   # 2. batch size: samples per update; 2048 is PPOKFAC's default (above)
   batch_size:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Hopper-v5, HalfCheetah-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
@@ -31,6 +41,7 @@ groups:
   # 5. Swimmer with PPOKFAC's learning rate decayed linearly from 0.03 instead of adapted
   swimmer_linear_lr:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Swimmer-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
@@ -40,6 +51,7 @@ groups:
   # several times δ per batch (docs/results.md, "The step size at work")?
   trust_region_radius:
     algos: [ppokfac]
+    base: {ppokfac: *report}
     envs: [Hopper-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
@@ -48,12 +60,14 @@ groups:
   # Humanoid, (256, 256): as long as the machine allows (the report: 10M steps)
   humanoid:
     algos: [ppokfac, pposgd]
+    base: {ppokfac: *report}
     envs: [Humanoid-v5]
     seeds: [0]
     n_timesteps: 2000000
   # 1. the goal of five seeds
   sample_complexity_seeds_3_4:
     algos: [ppokfac, pposgd, acktr]
+    base: {ppokfac: *report, acktr: *report}
     envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5, InvertedDoublePendulum-v5, Swimmer-v5]
     seeds: [3, 4]
     n_timesteps: 1000000

@@ -32,9 +32,9 @@ from sb3_kfac.kfac import KFACOptimizer
 
 CRITIC_FITS = ("joint", "kfac", "adam")
 
-# the ACKTR code's value-function K-FAC (old_acktr_cont value_functions.py), in this optimizer's terms: its L2 term
-# is in the critic's loss and its weight decay in the damping ("gradient"); its 50 plain-SGD cold-start iterations
-# are not reproduced
+# the ACKTR code's value-function K-FAC (old_acktr_cont value_functions.py), in this optimizer's terms, except its
+# weight decay: the reference adds an L2 term to the critic's loss ("gradient"); here it enters the damping only, as
+# in the ablation's runs (docs/ablation.md). Its 50 plain-SGD cold-start iterations are not reproduced.
 CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     dampening=0.9,
@@ -42,14 +42,16 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     damping=0.1,
     kl_clip=0.3,
     weight_decay=3e-4,
-    weight_decay_mode="gradient",
+    weight_decay_mode="damping",
     inv_update_freq=2,
     max_dense_dim=1024,
     free_curvature="exact",
 )
 
-# the defaults that depend on the fit: (learning rate, passes over the rollout, batch size; None: the whole rollout)
-CRITIC_FIT_DEFAULTS: dict[str, tuple[float, int, int | None]] = {"kfac": (0.1, 25, None), "adam": (3e-4, 10, 64)}
+# the defaults that depend on the fit: (learning rate, passes over the rollout, batch size; None: the whole rollout).
+# K-FAC: 5 steps, not the reference's 25, which cost 0.3-0.5 of PPOSGD's train() where 5 cost 0.05-0.09; what each
+# learns is in docs/ablation.md
+CRITIC_FIT_DEFAULTS: dict[str, tuple[float, int, int | None]] = {"kfac": (0.1, 5, None), "adam": (3e-4, 10, 64)}
 
 # SB3's PPO clips its (joint) gradient at this norm; the Adam critic fits as PPOSGD's critic does
 ADAM_MAX_GRAD_NORM = 0.5
@@ -66,16 +68,7 @@ def split_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], lis
 
     :raises ValueError: when a parameter feeds both heads (a shared features extractor with parameters)
     """
-    obs, _ = policy.obs_to_tensor(policy.observation_space.sample())
-    trainable = [p for p in policy.parameters() if p.requires_grad]
-    training = policy.training
-    policy.set_training_mode(False)  # one sample: batch norm must use (and keep) its running statistics
-    try:
-        actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
-    finally:
-        policy.set_training_mode(training)
-    actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
-    critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
+    trainable, actor_ids, critic_ids = _reached(policy)
     shared = [name for name, p in policy.named_parameters() if id(p) in actor_ids & critic_ids]
     if shared:
         raise ValueError(
@@ -86,6 +79,29 @@ def split_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], lis
     # a parameter neither head reaches (an unused layer) is the actor's: its optimizer skips what gets no gradient
     critic = [p for p in trainable if id(p) in critic_ids]
     return [p for p in trainable if id(p) not in critic_ids], critic
+
+
+def shared_parameters(policy: ActorCriticPolicy) -> list[str]:
+    """The names of the parameters that both heads reach (a shared features extractor's, for example)."""
+    _, actor_ids, critic_ids = _reached(policy)
+    return [name for name, p in policy.named_parameters() if id(p) in actor_ids & critic_ids]
+
+
+def _reached(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], set[int], set[int]]:
+    """The trainable parameters, and the ids of those the action distribution and the values reach."""
+    obs, _ = policy.obs_to_tensor(policy.observation_space.sample())
+    trainable = [p for p in policy.parameters() if p.requires_grad]
+    if not trainable:
+        return trainable, set(), set()
+    training = policy.training
+    policy.set_training_mode(False)  # one sample: batch norm must use (and keep) its running statistics
+    try:
+        actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
+    finally:
+        policy.set_training_mode(training)
+    actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
+    critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
+    return trainable, actor_ids, critic_ids
 
 
 def _head_gradients(

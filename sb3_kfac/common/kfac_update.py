@@ -20,6 +20,7 @@ import copy
 import difflib
 import inspect
 import io
+import json
 import math
 import os
 import pathlib
@@ -49,6 +50,7 @@ from sb3_kfac.common.critic import (
     CRITIC_KFAC_DEFAULTS,
     fit_critic,
     make_critic_optimizer,
+    shared_parameters,
     split_parameters,
 )
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
@@ -64,9 +66,17 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     inv_update_freq=2,
     max_dense_dim=1024,
     dampening=0.0,
-    free_curvature="exact",
+    free_curvature="damping",
     weight_decay_mode="gradient",
 )
+
+# δ 0.01, not the report's 0.002: with the critic fitted apart and log_std stepped by its damping, the ablation's
+# choice (docs/ablation.md); the report's settings are report_settings()
+ADAPTIVE_LR_DEFAULTS: dict[str, Any] = dict(delta=0.01)
+
+# "auto": a critic fitted apart by its own K-FAC where it shares no parameter with the actor, else jointly (as
+# ACKTR's Atari code fits its shared trunk)
+ALGORITHM_CRITIC_FITS = ("auto", *CRITIC_FITS)
 
 # what KFACAlgorithm adds to SB3's PPO and A2C: left out of a zip for plain SB3 (save_sb3)
 _OWN_SETTINGS = (
@@ -177,7 +187,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         adaptive_lr_kwargs: dict[str, Any] | None,
         kfac_kwargs: dict[str, Any] | None,
         policy_kwargs: dict[str, Any] | None,
-        critic_fit: str = "joint",
+        critic_fit: str = "auto",
         critic_learning_rate: float | None = None,
         n_critic_epochs: int | None = None,
         critic_batch_size: int | None = None,
@@ -205,7 +215,10 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if damping == 0 and weight_decay == 0:
                 _check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
         allowed_adaptive = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
-        adaptive_lr_kwargs = _known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive)
+        adaptive_lr_kwargs = {
+            **ADAPTIVE_LR_DEFAULTS,
+            **_known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive),
+        }
         adaptive = KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
         if adaptive_lr and not adaptive.min_lr <= initial <= adaptive.max_lr:
             warnings.warn(
@@ -236,7 +249,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         critic_batch_size: int | None,
         critic_kfac_kwargs: dict[str, Any] | None,
     ) -> None:
-        _check(algorithm, "critic_fit", critic_fit, critic_fit in CRITIC_FITS, f"one of {CRITIC_FITS}")
+        _check(algorithm, "critic_fit", critic_fit, critic_fit in ALGORITHM_CRITIC_FITS, f"one of {ALGORITHM_CRITIC_FITS}")
         if critic_fit == "joint":
             for name, value in [
                 ("critic_learning_rate", critic_learning_rate),
@@ -245,13 +258,13 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 ("critic_kfac_kwargs", critic_kfac_kwargs),
             ]:
                 _check(algorithm, name, value, value is None, "None with critic_fit='joint' (set critic_fit='kfac' or 'adam')")
-        if critic_fit != "kfac":
+        if critic_fit not in ("kfac", "auto"):
             _check(
                 algorithm,
                 "critic_kfac_kwargs",
                 critic_kfac_kwargs,
                 critic_kfac_kwargs is None,
-                "None unless critic_fit='kfac'",
+                "None unless critic_fit='kfac' (or 'auto')",
             )
         self.critic_fit = critic_fit
         self.critic_learning_rate = critic_learning_rate  # type: ignore[assignment]
@@ -266,7 +279,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _resolve_critic(self, algorithm: str) -> None:
         """The critic's settings left at None get the fit's defaults; all are checked (again after load())."""
-        if self.critic_fit == "joint":
+        if self.critic_fit in ("joint", "auto"):  # "auto" is resolved once the policy exists (_setup_model)
             return
         default_lr, default_epochs, default_batch = CRITIC_FIT_DEFAULTS[self.critic_fit]
         if self.critic_learning_rate is None:
@@ -299,6 +312,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         super()._setup_model()
         # SB3 builds the policy's optimizer from its parameters only; K-FAC needs the modules, so it replaces it
         try:
+            if self.critic_fit == "auto":
+                self._choose_critic_fit(algorithm)
             if self.critic_fit == "joint":
                 self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
                 return
@@ -310,6 +325,36 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             )
         except ValueError as error:
             raise ValueError(f"{algorithm}: {error}") from error
+
+    def _choose_critic_fit(self, algorithm: str) -> None:
+        """critic_fit="auto": "kfac" where the critic shares no parameter with the actor, else "joint"."""
+        shared = shared_parameters(self.policy)
+        if not any(p.requires_grad for p in self.policy.parameters()):
+            self.critic_fit = "joint"  # nothing to split: the optimizer's own error says what is wrong
+            return
+        if not shared:
+            self.critic_fit = "kfac"
+            self._resolve_critic(algorithm)
+            return
+        given = [
+            name
+            for name, value in [
+                ("critic_learning_rate", self.critic_learning_rate),
+                ("n_critic_epochs", self.n_critic_epochs),
+                ("critic_batch_size", self.critic_batch_size),
+            ]
+            if value is not None
+        ]
+        if self.critic_kfac_kwargs != CRITIC_KFAC_DEFAULTS:
+            given.append("critic_kfac_kwargs")
+        if given:
+            raise ValueError(
+                f"critic_fit='auto' fits this policy's critic jointly with the actor, since the two share parameters "
+                f"({shared[:3]}{' ...' if len(shared) > 3 else ''}), so {', '.join(given)} would not be used; pass "
+                "policy_kwargs=dict(share_features_extractor=False) to fit the critic apart, or critic_fit='joint' "
+                "without them"
+            )
+        self.critic_fit = "joint"
 
     @classmethod
     def load(  # type: ignore[override]
@@ -330,6 +375,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         learning rate included.
         """
         _check_zip(cls.__name__, path)
+        if "critic_fit" not in kwargs and "critic_fit" not in _saved_settings(path):
+            kwargs["critic_fit"] = "joint"  # saved before the critic could be fitted apart (sb3_kfac 0.2.0)
         given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
         model = super().load(
             path,
@@ -568,6 +615,23 @@ def _check_zip(algorithm: str, path: Any) -> None:
             f"{algorithm}.load: {target} is not a whole zip file ({broken} is damaged or missing): truncated or "
             "corrupted, for example by a copy or a save that did not finish"
         )
+
+
+def _saved_settings(path: Any) -> set[str]:
+    """The names of the settings in a saved zip's "data" entry (a file object is read and rewound)."""
+    if isinstance(path, (str, pathlib.Path)):
+        target = pathlib.Path(path)
+        target = target if target.exists() else pathlib.Path(f"{target}.zip")
+        if not target.exists():
+            return set()  # SB3's own error names the missing file
+        with zipfile.ZipFile(target) as archive:
+            return set(json.loads(archive.read("data")))
+    start = path.tell()
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return set(json.loads(archive.read("data")))
+    finally:
+        path.seek(start)
 
 
 def _atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[Any], None]) -> None:

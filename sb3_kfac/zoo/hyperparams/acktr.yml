@@ -2,7 +2,10 @@
 #
 # MuJoCo: the report's ACKTR (its PPOKFAC with one epoch): (64, 64) tanh networks for actor and critic
 # ((256, 256) on Humanoid), batches of 2048 steps, normalized advantages, initial learning rate 0.03
-# adapted by the KL rule with delta 0.002, K-FAC at ACKTR's defaults (those of the report's code).
+# adapted by the KL rule, K-FAC at ACKTR's defaults: those of the report's code, with the critic fitted apart
+# (5 K-FAC steps per batch), delta 0.01 (the report's: 0.002) and log_std stepped by its damping
+# (docs/ablation.md). The report's exact settings: add
+#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact')"
 # Observations and rewards are normalized (VecNormalize). -v4 and -v5 share one entry through anchors.
 
 HalfCheetah-v5: &mujoco-defaults
@@ -17,7 +20,7 @@ HalfCheetah-v5: &mujoco-defaults
   ent_coef: 0.0
   learning_rate: 0.03  # the initial value; adapted from the KL after each update
   adaptive_lr_kwargs:
-    delta: 0.002
+    delta: 0.01
 HalfCheetah-v4: *mujoco-defaults
 Hopper-v5: *mujoco-defaults
 Hopper-v4: *mujoco-defaults
@@ -40,7 +43,8 @@ Humanoid-v5: &humanoid
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
 Humanoid-v4: *humanoid
 
-# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's.
+# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's; the critic, delta and
+# log_std as those runs had them (sb3_kfac 0.2.0's defaults), until they are measured with the new ones.
 CartPole-v1:
   n_envs: 1
   policy: 'MlpPolicy'
@@ -49,6 +53,9 @@ CartPole-v1:
   learning_rate: 0.03
   adaptive_lr_kwargs:
     delta: 0.002
+  critic_fit: joint
+  kfac_kwargs:
+    free_curvature: exact
 
 # Pendulum: one step per batch needs many small batches (4 x 512 steps: -1296 over 3 seeds after 2e5 steps)
 Pendulum-v1:
@@ -62,6 +69,9 @@ Pendulum-v1:
   learning_rate: 0.03
   adaptive_lr_kwargs:
     delta: 0.002
+  critic_fit: joint
+  kfac_kwargs:
+    free_curvature: exact
 
 # Atari: baselines' ACKTR Atari settings (16 envs x 20 steps, learning rate 0.25 decayed linearly, K-FAC's
 # KL clip 1e-3, eigenbases every step, entropy 0.01, gradient clipping 0.5). Not tuned or measured here:

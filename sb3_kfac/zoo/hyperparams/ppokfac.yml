@@ -2,10 +2,13 @@
 #
 # MuJoCo: the settings of Song & Wu's report (Experiments): (64, 64) tanh networks for actor and critic
 # ((256, 256) on Humanoid), batches of 2048 steps, 2 epochs, each K-FAC step on the whole batch, initial
-# learning rate 0.03 adapted by the KL rule with delta 0.002. K-FAC itself (kfac_kwargs) keeps PPOKFAC's
-# defaults, those of the report's code (momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2,
-# weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized (VecNormalize).
-# The -v4 and -v5 ids share one entry through YAML anchors.
+# learning rate 0.03 adapted by the KL rule; with PPOKFAC's defaults where the ablation (docs/ablation.md) chose
+# them over the report's: the critic fitted apart by its own K-FAC (5 steps per batch), delta 0.01 (the
+# report's: 0.002) and log_std stepped by its damping. The report's exact settings: add
+#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact')"
+# K-FAC itself (kfac_kwargs) keeps the report's code's settings (momentum 0.9, stat_decay 0.99, damping 1e-2,
+# kl_clip 1e-2, weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized
+# (VecNormalize). The -v4 and -v5 ids share one entry through YAML anchors.
 
 HalfCheetah-v5: &mujoco-defaults
   normalize: true
@@ -21,7 +24,7 @@ HalfCheetah-v5: &mujoco-defaults
   ent_coef: 0.0
   learning_rate: 0.03  # the initial value; adapted from the KL after each update
   adaptive_lr_kwargs:
-    delta: 0.002
+    delta: 0.01
 HalfCheetah-v4: *mujoco-defaults
 Hopper-v5: *mujoco-defaults
 Hopper-v4: *mujoco-defaults
@@ -45,7 +48,8 @@ Humanoid-v5: &humanoid
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
 Humanoid-v4: *humanoid
 
-# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's.
+# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's; the critic, delta and
+# log_std as those runs had them (sb3_kfac 0.2.0's defaults), until they are measured with the new ones.
 CartPole-v1:
   n_envs: 1
   policy: 'MlpPolicy'
@@ -56,6 +60,9 @@ CartPole-v1:
   learning_rate: 0.03
   adaptive_lr_kwargs:
     delta: 0.002
+  critic_fit: joint
+  kfac_kwargs:
+    free_curvature: exact
 
 # Pendulum: the critic needs more than 2 steps per batch (2 epochs: -1134 over 3 seeds; 10: about -217)
 Pendulum-v1:
@@ -71,6 +78,9 @@ Pendulum-v1:
   learning_rate: 0.03
   adaptive_lr_kwargs:
     delta: 0.002
+  critic_fit: joint
+  kfac_kwargs:
+    free_curvature: exact
 
 # Atari (any NoFrameskip-v4 or ALE/...-v5 id): a starting point taken from baselines' ACKTR Atari settings
 # (16 envs, K-FAC's KL clip 1e-3, eigenbases every step, learning rate 0.25 decayed linearly), with PPO's
