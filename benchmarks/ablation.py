@@ -180,12 +180,19 @@ def holm(pvalues: list[float]) -> list[float]:
 
 
 def not_inferior(a: np.ndarray, b: np.ndarray, margin: float, alpha: float) -> tuple[float, bool]:
-    """Welch's one-sided (1 − alpha) lower bound on mean a − mean b, and whether it lies above −margin."""
+    """Welch's one-sided (1 − alpha) lower bound on mean a − λ · mean b, and whether it lies above 0.
+
+    λ = 1 − margin where b's mean is positive, 1 + margin where it is negative: "a is at least (1 − margin) of b's
+    level". The margin is relative, so b's sampling error is in the test (a margin computed from b's mean and
+    then held fixed would leave it out).
+    """
+    scale = 1 - margin if b.mean() >= 0 else 1 + margin
+    scaled = scale * b
     if a.std() == 0 and b.std() == 0:
-        low = float(a.mean() - b.mean())
+        low = float(a.mean() - scaled.mean())
     else:
-        low = float(stats.ttest_ind(a, b, equal_var=False, alternative="greater").confidence_interval(1 - alpha)[0])
-    return low, low > -margin
+        low = float(stats.ttest_ind(a, scaled, equal_var=False, alternative="greater").confidence_interval(1 - alpha)[0])
+    return low, low > 0
 
 
 def verdict(difference: float, adjusted_p: float, non_inferior: bool) -> str:
@@ -300,11 +307,13 @@ def final_rows(
 ) -> tuple[list[str], dict[str, list[Runs]]]:
     """The second stage's table: PPOKFAC's candidates against PPOSGD at ``budget`` steps on each environment.
 
-    The family of Holm's correction is every comparison of the table that has its seeds (candidate ×
-    environment × {AUC, R@T}); a candidate is *not inferior* where Welch's one-sided lower bound on the
-    difference, at the Bonferroni level over the same family, lies above −MARGIN × |PPOSGD's mean|.
+    The family, fixed in advance, is every comparison the table will hold: candidate × environment × {AUC, R@T}.
+    A comparison without its seeds yet counts in Holm's correction with p = 1 and gets no verdict. A candidate
+    is *not inferior* where Welch's one-sided bound (at the Bonferroni level α/m over the same family) puts its
+    mean above (1 − MARGIN) of PPOSGD's level (``not_inferior``).
     """
     chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
+    family = len(chosen) * len(ENVS) * 2
     compared: list[tuple[str, str, Runs, Runs]] = []  # (env, measure, candidate, PPOSGD) with their seeds
     for env in ENVS:
         reference = settings.get((*PPOSGD, env))
@@ -313,11 +322,11 @@ def final_rows(
             if reference is not None and runs is not None and min(runs.n, reference.n) >= FINAL_SEEDS:
                 compared += [(env, measure, runs, reference) for measure in ("auc", "end")]
     tests = [welch(per_seed(r, budget, m), per_seed(ref, budget, m)) for _, m, r, ref in compared]
-    adjusted = holm([t[3] for t in tests])
+    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
     results = {}
     for (env, measure, runs, reference), test, p_value in zip(compared, tests, adjusted):
         mine, theirs = per_seed(runs, budget, measure), per_seed(reference, budget, measure)
-        low, ok = not_inferior(mine, theirs, MARGIN * abs(theirs.mean()), ALPHA / len(compared))
+        low, ok = not_inferior(mine, theirs, MARGIN, ALPHA / family)
         results[(env, measure, runs.variant)] = (test, p_value, low, verdict(test[0], p_value, ok))
     header = "| env | setting | seeds | AUC mean [95% CI] | " + " | ".join(f"R@{_k(c)}" for c in FINAL_CHECKPOINTS)
     lines = [
@@ -384,9 +393,11 @@ def final_section(
         f"and the 0.2.0 defaults' {_k(budget)}-step runs of {{doc}}`results` (`benchmarks/sweeps/ablation.yml`, groups",
         "`final_*`). The verdict, fixed before the runs: on each environment and measure, Welch's test against",
         "PPOSGD with Holm's correction over the table's comparisons; *ahead* or *behind* where it separates the",
-        "two; else *not inferior* where Welch's one-sided lower bound on the difference (at the Bonferroni",
-        f"level over the same comparisons) lies above −{MARGIN:.0%} of PPOSGD's mean (its absolute value), and",
-        "*undecided* otherwise. NI bound: that lower bound.",
+        "two; else *not inferior* where Welch's one-sided test (at the Bonferroni level over the same",
+        f"comparisons) puts the mean above {1 - MARGIN:.0%} of PPOSGD's ({1 + MARGIN:.0%} where PPOSGD's mean is",
+        "negative), and *undecided* otherwise. The family is every comparison the table will hold (3",
+        "environments × 2 measures); one still short of its seeds counts with p = 1. NI bound: the one-sided",
+        f"lower bound on mean − {1 - MARGIN:g} × PPOSGD's mean ({1 + MARGIN:g} × where negative), not inferior above 0.",
         "",
     ]
     if not any(algo == "ppokfac" for algo, _ in candidates):

@@ -77,6 +77,29 @@ class Run:
         return results / f"{self.name}{suffix}"
 
 
+# settings that are dicts of their own: a variant's keys go into the base's dict, not in place of it
+NESTED = ("kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
+
+
+def _base(group_name: str, group: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """A group's ``base``: per algorithm of the group, the settings its runs start from, under the variant's."""
+    base = group.get("base") or {}
+    if not isinstance(base, dict) or not all(isinstance(v, dict) for v in base.values()):
+        raise SystemExit(f"group {group_name!r}: invalid base={base!r}; allowed: a mapping algo -> settings")
+    unknown = set(base) - set(group["algos"])
+    if unknown:
+        raise SystemExit(f"group {group_name!r}: base names {sorted(unknown)}; allowed: its algos {group['algos']}")
+    return base
+
+
+def _merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    merged = {**base, **overrides}
+    for key in NESTED:
+        if isinstance(base.get(key), dict) and isinstance(overrides.get(key), dict):
+            merged[key] = {**base[key], **overrides[key]}
+    return merged
+
+
 def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
     """The runs of a sweep file, in its order (groups, then envs, seeds, variants, algorithms), without repeats."""
     spec = yaml.safe_load(path.read_text())["groups"]
@@ -88,13 +111,13 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
         if groups and group_name not in groups:
             continue
         variants = group.get("variants") or {"default": {}}
-        base = group.get("base") or {}  # per algorithm: the settings its runs start from, under the variant's
+        base = _base(group_name, group)
         # environments outermost: an environment's seeds finish together, so its comparisons come first
         for env in group["envs"]:
             for seed in group["seeds"]:
                 for variant, overrides in variants.items():
                     for algo in group["algos"]:
-                        settings = {**(base.get(algo) or {}), **(overrides or {})}
+                        settings = _merge(base.get(algo, {}), overrides or {})
                         runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, settings))
     return list(runs)
 

@@ -80,15 +80,19 @@ def test_the_page_ranks_variants_by_the_gap_they_close(tmp_path):
     assert (tmp_path / "ablation" / "hopper.png").is_file()
 
 
-def test_the_non_inferiority_bound_is_welch_s_one_sided_interval():
+def test_the_non_inferiority_bound_is_welch_s_one_sided_interval_on_the_scaled_reference():
     a, b = np.array([10.0, 12.0, 11.0, 13.0, 9.0]), np.array([11.0, 12.5, 14.0, 12.0, 13.5])
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))  # Welch–Satterthwaite
-    expected = a.mean() - b.mean() - stats.t.ppf(1 - 0.01, df) * np.sqrt(va + vb)
-    low, ok = ablation.not_inferior(a, b, margin=3.0, alpha=0.01)
-    assert low == pytest.approx(expected)
-    assert ok == (expected > -3.0)
-    assert not ablation.not_inferior(a, b, margin=0.1, alpha=0.01)[1]
+    for reference, scale in ((b, 0.9), (-b, 1.1)):  # "at least 90% of the level": λ = 0.9, or 1.1 below zero
+        mine = a if scale < 1 else -a
+        scaled = scale * reference
+        va, vb = mine.var(ddof=1) / len(mine), scaled.var(ddof=1) / len(scaled)
+        df = (va + vb) ** 2 / (va**2 / (len(mine) - 1) + vb**2 / (len(scaled) - 1))  # Welch–Satterthwaite
+        expected = mine.mean() - scaled.mean() - stats.t.ppf(1 - 0.01, df) * np.sqrt(va + vb)
+        low, ok = ablation.not_inferior(mine, reference, margin=0.1, alpha=0.01)
+        assert low == pytest.approx(expected)
+        assert ok == (expected > 0)
+    assert ablation.not_inferior(b + 100, b, margin=0.1, alpha=0.01)[1]
+    assert not ablation.not_inferior(a, b, margin=0.0, alpha=0.01)[1]
 
 
 def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
@@ -124,6 +128,15 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     # the maximum of the mean curve of 2500, 2501, 2502 at its end; the published 2428 beside it
     assert "| Hopper-v5 | ACKTR candidate | 3 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr
     assert (tmp_path / "ablation" / "final_hopper.png").is_file()
+    # a comparison short of its seeds gets no verdict
+    for seed in (3, 4):
+        for suffix in (".json", ".csv"):
+            (results / f"ppokfac__Reacher-v5__candidate__1000k__s{seed}{suffix}").unlink()
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
+    stage = out.read_text().split("## The second stage")[1]
+    rows = {line.split(" | ")[0][2:]: line for line in stage.splitlines() if "| candidate |" in line}
+    assert "needs 5 seeds" in rows["Reacher-v5"] and "**" not in rows["Reacher-v5"]
 
 
 def test_a_seed_without_a_run_of_the_budget_s_length_counts_with_a_longer_one(tmp_path):

@@ -372,14 +372,26 @@ def test_a_sweep_group_s_base_settings_apply_to_their_algorithm_under_each_varia
     sweep_file = tmp_path / "sweep.yml"
     sweep_file.write_text(
         "groups:\n  g:\n    algos: [ppokfac, pposgd]\n    envs: [Hopper-v5]\n    seeds: [0]\n    n_timesteps: 1000\n"
-        "    base: {ppokfac: {critic_fit: joint, gae_lambda: 0.9}}\n"
-        "    variants:\n      plain: {}\n      lam: {gae_lambda: 0.97}\n"
+        "    base: {ppokfac: {critic_fit: joint, gae_lambda: 0.9, kfac_kwargs: {free_curvature: exact}}}\n"
+        "    variants:\n      plain: {}\n      lam: {gae_lambda: 0.97, kfac_kwargs: {damping: 0.03}}\n"
     )
     runs = {(r.algo, r.variant): r for r in sweep.load_sweep(sweep_file, None)}
-    assert runs[("ppokfac", "plain")].overrides == {"critic_fit": "joint", "gae_lambda": 0.9}
-    assert runs[("ppokfac", "lam")].overrides == {"critic_fit": "joint", "gae_lambda": 0.97}  # the variant's wins
-    assert runs[("pposgd", "lam")].overrides == {"gae_lambda": 0.97}
+    assert runs[("ppokfac", "plain")].overrides == {
+        "critic_fit": "joint",
+        "gae_lambda": 0.9,
+        "kfac_kwargs": {"free_curvature": "exact"},
+    }
+    # the variant's keys win, and go into the base's kfac_kwargs
+    lam = {"critic_fit": "joint", "gae_lambda": 0.97, "kfac_kwargs": {"free_curvature": "exact", "damping": 0.03}}
+    assert runs[("ppokfac", "lam")].overrides == lam
+    assert runs[("pposgd", "lam")].overrides == {"gae_lambda": 0.97, "kfac_kwargs": {"damping": 0.03}}
     assert runs[("ppokfac", "plain")].name == "ppokfac__Hopper-v5__plain__1k__s0"  # the base is not in the name
+    for base, match in [("{acktr: {critic_fit: joint}}", "base names \\['acktr'\\]"), ("{critic_fit: joint}", "invalid base")]:
+        sweep_file.write_text(
+            f"groups:\n  g:\n    algos: [ppokfac]\n    envs: [Hopper-v5]\n    seeds: [0]\n    base: {base}\n"
+        )
+        with pytest.raises(SystemExit, match=match):
+            sweep.load_sweep(sweep_file, None)
 
 
 def test_the_report_s_sweep_runs_ppokfac_and_acktr_with_the_report_s_settings():

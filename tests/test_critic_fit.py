@@ -273,20 +273,25 @@ def test_report_settings_are_sb3_kfac_0_2_0_s_defaults():
 
 @pytest.mark.fault(
     family="saves",
-    fault="a model saved by sb3_kfac 0.2.0 (no `critic_fit` in its zip), loaded after the default became a separate critic",
-    outcome="it loads with its joint critic and trains on, its parameters and K-FAC state as saved",
+    fault=(
+        "a model saved by sb3_kfac 0.2.0 (no critic settings in its zip, 7 `kfac_kwargs`, no δ), loaded after the "
+        "defaults changed, with and without settings given to `load`"
+    ),
+    outcome="it loads with its joint critic and 0.2.0's settings, parameters and K-FAC state as saved, and trains on",
 )
-def test_a_zip_from_before_the_separate_critic_loads_with_its_joint_critic(tmp_path):
+@pytest.mark.parametrize("given", [{}, dict(kfac_kwargs=dict(damping=0.02))])
+def test_a_zip_of_sb3_kfac_0_2_0_loads_with_its_joint_critic_and_settings(given, tmp_path):
     import json
     import zipfile
 
-    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="joint")
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **report_settings())
     model.learn(64)
     model.save(tmp_path / "new.zip")
+    kept = ("momentum", "stat_decay", "damping", "kl_clip", "weight_decay", "inv_update_freq", "max_dense_dim")
     with zipfile.ZipFile(tmp_path / "new.zip") as source, zipfile.ZipFile(tmp_path / "old.zip", "w") as target:
         for item in source.infolist():
             content = source.read(item.filename)
-            if item.filename == "data":
+            if item.filename == "data":  # what 0.2.0 wrote
                 data = json.loads(content)
                 for key in (
                     "critic_fit",
@@ -296,13 +301,38 @@ def test_a_zip_from_before_the_separate_critic_loads_with_its_joint_critic(tmp_p
                     "critic_kfac_kwargs",
                 ):
                     data.pop(key)
+                data["kfac_kwargs"] = {key: data["kfac_kwargs"][key] for key in kept}
+                data["adaptive_lr_kwargs"] = {}
                 content = json.dumps(data).encode()
             target.writestr(item, content)
     with open(tmp_path / "old.zip", "rb") as file:
         for source in (tmp_path / "old.zip", file):
-            loaded = PPOKFAC.load(source, env=model.get_env())
+            loaded = PPOKFAC.load(source, env=model.get_env(), **given)
             assert loaded.critic_fit == "joint" and loaded.critic_optimizer is None
+            assert loaded.kfac_kwargs["free_curvature"] == loaded.policy.optimizer.free_curvature == "exact"
+            assert loaded.kfac_kwargs["dampening"] == 0.0 and loaded.adaptive_lr_kwargs == {"delta": 0.002}
+            assert loaded.policy.optimizer.param_groups[0]["damping"] == given.get("kfac_kwargs", {}).get("damping", 1e-2)
             for a, b in zip(model.policy.parameters(), loaded.policy.parameters()):
                 assert torch.equal(a, b)
-            assert_same_tensors(model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict())
+            saved, restored = model.policy.optimizer.state_dict(), loaded.policy.optimizer.state_dict()
+            assert_same_tensors(saved["kfac"], restored["kfac"])  # factors, eigenbases, counters
+            assert_same_tensors(saved["state"], restored["state"])  # momentum
     loaded.learn(64, reset_num_timesteps=False)
+    # a model of the current defaults told to take its parameters says what to do
+    with pytest.raises(ValueError, match=r"critic_fit='joint'.*\*\*report_settings\(\)"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).set_parameters(tmp_path / "old.zip")
+
+
+@pytest.mark.fault(
+    family="settings",
+    fault="`vf_coef` or `vf_fisher_coef` set while the critic is fitted apart",
+    outcome="a warning naming them and why they are not used; the defaults warn about nothing",
+)
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_joint_only_critic_weights_with_a_critic_fitted_apart_are_told(algo, recwarn):
+    algo("MlpPolicy", "Pendulum-v1", n_steps=64)
+    algo("MlpPolicy", "Pendulum-v1", n_steps=64, vf_coef=2.0, critic_fit="joint")
+    assert not recwarn.list
+    with pytest.warns(UserWarning, match=r"vf_coef=2.0, vf_fisher_coef=0.5 is not used: the critic is fitted apart") as record:
+        algo("MlpPolicy", "Pendulum-v1", n_steps=64, vf_coef=2.0, vf_fisher_coef=0.5)
+    assert record[0].filename == __file__  # pointed at the caller, not at SB3's constructor

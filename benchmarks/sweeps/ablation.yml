@@ -9,7 +9,7 @@
 #
 # Every variant names all of the settings that PPOKFAC's defaults changed after this ablation (critic_fit, its
 # steps, delta, log_std's curvature) over `base`, sb3_kfac 0.2.0's (the report's), so that a variant means the
-# same whatever the package's defaults are.
+# same whatever the package's defaults are; a variant's kfac_kwargs go into the base's.
 report: &report
   critic_fit: joint
   adaptive_lr_kwargs: {delta: 0.002}
@@ -65,8 +65,8 @@ groups:
       adam_critic: {critic_fit: adam}
       kfac_critic: {critic_fit: kfac, n_critic_epochs: 25, critic_kfac_kwargs: {weight_decay_mode: damping}}
       log_std_damping: {kfac_kwargs: {free_curvature: damping}}
-      momentum_dampened: {kfac_kwargs: {dampening: 0.9, free_curvature: exact}}
-      weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping, free_curvature: exact}}
+      momentum_dampened: {kfac_kwargs: {dampening: 0.9}}
+      weight_decay_damping: {kfac_kwargs: {weight_decay_mode: damping}}
       gae_lambda_0.97: {gae_lambda: 0.97}
       no_reward_norm: {normalize: "{'norm_obs': True, 'norm_reward': False}"}
       time_feature: {env_wrapper: [sb3_contrib.common.wrappers.TimeFeatureWrapper]}

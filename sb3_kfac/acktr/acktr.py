@@ -34,7 +34,8 @@ class ACKTR(KFACAlgorithm, A2C):
     :param gamma: discount factor
     :param gae_lambda: GAE λ (1.0: the classic advantage estimator)
     :param ent_coef: entropy coefficient of the loss
-    :param vf_coef: value-function coefficient of the loss
+    :param vf_coef: value-function coefficient of the loss (``critic_fit="joint"`` only: a critic fitted apart
+        has a loss of its own; another value then gets a warning)
     :param max_grad_norm: clip the gradient to this norm before K-FAC preconditions it; None (the default):
         no clipping, since the trust region (``kfac_kwargs['kl_clip']``) already bounds the step
     :param rms_prop_eps: not used (A2C's RMSprop ε); a non-default value gets a warning

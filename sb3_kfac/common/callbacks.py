@@ -24,7 +24,8 @@ class KLAdaptiveLR(BaseCallback):
     algorithm that measures the KL of its update (``kl_after_update``) and does not overwrite η from a
     schedule, which SB3's own PPO and A2C do at every ``train()``.
 
-    :param delta: the trust-region target δ > 0
+    :param delta: the trust-region target δ > 0 (0.002, the report's; PPOKFAC and ACKTR configure theirs with
+        0.01, so a callback passed in their place without ``delta`` runs at 0.002)
     :param factor: the adaptation factor (> 1)
     :param min_lr: lower bound of η (> 0)
     :param max_lr: upper bound of η (≥ min_lr)

@@ -24,12 +24,15 @@ import json
 import math
 import os
 import pathlib
+import sys
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
+from types import FrameType
 from typing import Any
 
 import numpy as np
+import stable_baselines3
 import torch
 import torch.nn.functional as F
 from gymnasium import spaces
@@ -38,7 +41,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.distributions import Distribution, kl_divergence, sum_independent_dims
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.save_util import save_to_zip_file
+from stable_baselines3.common.save_util import load_from_zip_file, save_to_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, explained_variance
 from torch import Tensor
@@ -73,6 +76,10 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
 # δ 0.01, not the report's 0.002: with the critic fitted apart and log_std stepped by its damping, the ablation's
 # choice (docs/ablation.md); the report's settings are report_settings()
 ADAPTIVE_LR_DEFAULTS: dict[str, Any] = dict(delta=0.01)
+
+# what a zip of sb3_kfac 0.2.0 ran with but did not save: its optimizer had no such setting, or its default
+LEGACY_KFAC_SETTINGS: dict[str, Any] = dict(dampening=0.0, free_curvature="exact", weight_decay_mode="gradient")
+LEGACY_ADAPTIVE_LR_SETTINGS: dict[str, Any] = dict(delta=0.002)
 
 # "auto": a critic fitted apart by its own K-FAC where it shares no parameter with the actor, else jointly (as
 # ACKTR's Atari code fits its shared trunk)
@@ -318,6 +325,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
                 return
             self._resolve_critic(algorithm)
+            ignored = [f"{name}={value}" for name, value, default in self._joint_only_settings() if value != default]
+            if ignored:
+                warnings.warn(
+                    f"{algorithm}: {', '.join(ignored)} is not used: the critic is fitted apart (critic_fit="
+                    f"{self.critic_fit!r}), with its own loss and optimizer; they weigh the critic in the joint fit only "
+                    "(critic_fit='joint')",
+                    stacklevel=_caller_level(),
+                )
             actor, critic = split_parameters(self.policy)
             self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), params=actor, **self.kfac_kwargs)
             self.critic_optimizer = make_critic_optimizer(
@@ -325,6 +340,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             )
         except ValueError as error:
             raise ValueError(f"{algorithm}: {error}") from error
+
+    def _joint_only_settings(self) -> list[tuple[str, float, float]]:
+        """(name, value, default) of the settings that weigh the critic in the joint fit only."""
+        defaults = inspect.signature(type(self).__init__).parameters
+        return [(name, getattr(self, name), defaults[name].default) for name in ("vf_coef", "vf_fisher_coef")]
 
     def _choose_critic_fit(self, algorithm: str) -> None:
         """critic_fit="auto": "kfac" where the critic shares no parameter with the actor, else "joint"."""
@@ -375,8 +395,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         learning rate included.
         """
         _check_zip(cls.__name__, path)
-        if "critic_fit" not in kwargs and "critic_fit" not in _saved_settings(path):
-            kwargs["critic_fit"] = "joint"  # saved before the critic could be fitted apart (sb3_kfac 0.2.0)
+        legacy = "critic_fit" not in _saved_settings(path)  # saved by sb3_kfac 0.2.0
+        if legacy and "critic_fit" not in kwargs:
+            kwargs["critic_fit"] = "joint"  # its critic is in the actor's optimizer
         given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
         model = super().load(
             path,
@@ -387,6 +408,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             force_reset=force_reset,
             **kwargs,
         )
+        if legacy:  # the settings 0.2.0 had and did not save, so that the model reports (and saves) what it runs
+            model.kfac_kwargs = {**LEGACY_KFAC_SETTINGS, **model.kfac_kwargs}
+            model.adaptive_lr_kwargs = {**LEGACY_ADAPTIVE_LR_SETTINGS, **model.adaptive_lr_kwargs}
         model._apply_loaded_settings(given)
         return model
 
@@ -419,13 +443,16 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 )
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: torch.device | str = "auto") -> None:
-        if isinstance(load_path_or_dict, dict) and exact_match and "policy" in load_path_or_dict:
+        if not isinstance(load_path_or_dict, dict):  # a zip: its parameters, checked before any is written
+            _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, load_data=False, device=device)
+        if exact_match and "policy" in load_path_or_dict:
             saved = load_path_or_dict.get("critic_optimizer")
             saved_fit = "joint" if saved is None else "kfac" if "kfac" in saved else "adam"
             if saved_fit != self.critic_fit:
                 raise ValueError(
                     f"{type(self).__name__}: the saved model's critic was fitted with critic_fit={saved_fit!r}, this "
-                    f"model's with {self.critic_fit!r}; load it with the critic_fit it was saved with"
+                    f"model's with {self.critic_fit!r}; load it with the critic_fit it was saved with (a model of "
+                    "sb3_kfac 0.2.0: critic_fit='joint', or **report_settings())"
                 )
         super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
 
@@ -593,6 +620,19 @@ _LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adapti
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 _GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
 _ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode")
+
+
+_LIBRARIES = (str(pathlib.Path(__file__).resolve().parents[1]), str(pathlib.Path(stable_baselines3.__file__).resolve().parent))
+
+
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first caller outside sb3_kfac and SB3 (for a warning raised from deep in SB3's
+    constructors, whose depth differs between algorithms)."""
+    frame: FrameType | None = sys._getframe(1)
+    level = 1
+    while frame is not None and frame.f_code.co_filename.startswith(_LIBRARIES):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _check_zip(algorithm: str, path: Any) -> None:

@@ -12,7 +12,8 @@ def report_settings() -> dict[str, Any]:
 
     ``PPOKFAC("MlpPolicy", env, **report_settings())``; with rl-zoo3:
     ``-params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact')"``.
-    The rest of the report's settings (η₀ 0.03, 2048 steps per update, 2 epochs for PPOKFAC and 1 for ACKTR,
+    (for the packaged MuJoCo entries, which set no other ``kfac_kwargs``: ``-params`` replaces an entry's whole
+    ``kfac_kwargs``). The rest of the report's settings (η₀ 0.03, 2048 steps per update, 2 epochs for PPOKFAC and 1 for ACKTR,
     (64, 64) networks) are the defaults.
 
     :return: a new dict on each call, to pass as keyword arguments (and to update with your own)

@@ -40,7 +40,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param clip_range_vf: clipping of the value function's change (None: no clipping), as in SB3's PPO
     :param normalize_advantage: normalize the advantages of each batch
     :param ent_coef: entropy coefficient of the loss
-    :param vf_coef: value-function coefficient of the loss
+    :param vf_coef: value-function coefficient of the loss (``critic_fit="joint"`` only: a critic fitted apart
+        has a loss of its own; another value then gets a warning)
     :param max_grad_norm: clip the gradient to this norm before K-FAC preconditions it; None (the default):
         no clipping, since the trust region (``kfac_kwargs['kl_clip']``) already bounds the step
     :param use_sde: use generalized State Dependent Exploration (gSDE)
