@@ -73,8 +73,14 @@ class Factor:
         if not (bool(torch.isfinite(eigvals).all()) and bool(torch.isfinite(eigvecs).all())):
             return False
         self.eigvals = eigvals.clamp(min=0.0).to(self.value.dtype)
-        self.eigvecs = eigvecs.to(self.value.dtype)
+        # row-major, as a decomposition received from another process is: a product's rounding depends on the layout
+        self.eigvecs = eigvecs.to(self.value.dtype).contiguous()
         return True
+
+    def set_decomposition(self, eigvals: Tensor, eigvecs: Tensor | None) -> None:
+        """Take an eigendecomposition computed elsewhere (by another process of a data-parallel optimizer)."""
+        self.eigvals = eigvals
+        self.eigvecs = None if self.diagonal else eigvecs
 
     def to_(self, device: torch.device) -> None:
         """Move every tensor to ``device`` in place (the model moved)."""

@@ -10,8 +10,9 @@ The update, top to bottom (see ``docs/kfac.md`` for the conventions):
    ν = min(1, √(kl_clip / (lr² Σ⟨V, ∇⟩))), summed over this optimizer's blocks, and applies heavy-ball
    momentum: buf ← m·buf + (1−d)·ν·V, θ ← θ − lr·buf.
 
-Recording (1) and stepping (2) are separate so that a data-parallel caller can all-reduce the statistics
-(:meth:`KFACOptimizer.merge_statistics` receives them) and the gradients in between.
+Recording (1) and stepping (2) are separate so that data-parallel training (``distributed``,
+:mod:`sb3_kfac.kfac.distributed`) can average the statistics across processes, weighted by their sample counts,
+before they enter the running averages, and spread the eigendecompositions over the processes.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ import math
 import weakref
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import Tensor, nn
@@ -31,13 +33,33 @@ from sb3_kfac.kfac.factors import Factor, precondition
 from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper
 from sb3_kfac.kfac.registration import register
 
+if TYPE_CHECKING:
+    from sb3_kfac.kfac.distributed import DataParallel
+
 logger = logging.getLogger(__name__)
 
 FREE_CURVATURES = ("exact", "damping")
 WEIGHT_DECAY_MODES = ("gradient", "damping")
 
-# statistics of one recording: block name -> (A statistic or None for free parameters, G statistic)
-Statistics = dict[str, tuple[Tensor | None, Tensor]]
+
+@dataclass
+class BlockStatistics:
+    """One block's statistics from one recording: the means and the numbers of rows they average over.
+
+    :param a: the A statistic, mean ā āᵀ over ``a_count`` rows (None for a free parameter, whose A is [1])
+    :param a_count: rows behind ``a`` (samples, or samples × positions for a convolution)
+    :param g: the G statistic, mean over ``g_count`` per-sample output-gradient outer products (or their diagonal)
+    :param g_count: rows behind ``g``
+    """
+
+    a: Tensor | None
+    a_count: int
+    g: Tensor
+    g_count: int
+
+
+# statistics of one recording: block name -> its statistics
+Statistics = dict[str, BlockStatistics]
 
 
 class _Accumulator:
@@ -225,6 +247,11 @@ class KFACOptimizer(Optimizer):
         of the ACKTR code gives a parameter that feeds no matrix product)
     :param weight_decay_mode: ``"gradient"`` adds wd·θ to the gradient and wd to the damping; ``"damping"``
         adds wd to the damping only (the ACKTR code's convention: no L2 term in the loss)
+    :param distributed: data-parallel training over ``torch.distributed``
+        (:class:`~sb3_kfac.kfac.distributed.DataParallel`): every process records its own samples and the
+        statistics are averaged over all of them; the eigendecompositions are spread over the processes. Every
+        process must then call ``record_curvature()`` and ``step()`` the same number of times, with the
+        gradients already averaged (:func:`~sb3_kfac.kfac.distributed.all_reduce_gradients`). None: one process
     """
 
     def __init__(
@@ -242,6 +269,7 @@ class KFACOptimizer(Optimizer):
         dampening: float = 0.0,
         free_curvature: str = "exact",
         weight_decay_mode: str = "gradient",
+        distributed: DataParallel | None = None,
     ) -> None:
         if not isinstance(model, nn.Module):
             raise TypeError(f"KFACOptimizer needs the model (an nn.Module) to hook its layers, got {type(model).__name__}")
@@ -286,6 +314,7 @@ class KFACOptimizer(Optimizer):
             a = Factor.identity(param.device, param.dtype) if helper.a_dim == 1 else Factor(helper.a_dim)
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
+        self.distributed = distributed
         self.steps = 0
         self.skipped_steps = 0
         self.eigh_failures = 0
@@ -319,7 +348,10 @@ class KFACOptimizer(Optimizer):
             # the outputs' hooks hold the recorder: dropping its references to them breaks the cycle, so the
             # graph is freed by reference counting when the caller lets go, not by a later garbage collection
             recorder.targets.clear()
-        self.merge_statistics(self._statistics(recorder))
+        stats = self._statistics(recorder)
+        if self.distributed is not None:
+            stats = self.distributed.average_statistics(stats, self.factors)
+        self.merge_statistics(stats)
 
     def _forward_hook(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
         recorder = self._recorder
@@ -347,19 +379,21 @@ class KFACOptimizer(Optimizer):
             if acc.g_sum is None:  # a forward without a backward gives no curvature
                 continue
             a_new = None if acc.a_sum is None else acc.a_sum / acc.a_rows
-            stats[name] = (a_new, acc.g_sum / acc.g_samples)
+            stats[name] = BlockStatistics(a_new, acc.a_rows, acc.g_sum / acc.g_samples, acc.g_samples)
         return stats
 
     def merge_statistics(self, stats: Statistics) -> None:
         """Fold one recording's statistics into the running averages.
 
-        A data-parallel caller all-reduces (averages) ``stats`` across workers before this call. Non-finite
-        statistics are rejected, counted in :attr:`rejected_statistics`, and leave the factors as they were.
+        With ``distributed``, ``record_curvature()`` hands over the statistics averaged over every process.
+        Non-finite statistics are rejected, counted in :attr:`rejected_statistics`, and leave the factors as
+        they were.
         """
         if not stats:
             return
-        finite = _all_finite([[t for t in pair if t is not None] for pair in stats.values()])
-        for (name, (a_new, g_new)), ok in zip(stats.items(), finite):
+        finite = _all_finite([[t for t in (block.a, block.g) if t is not None] for block in stats.values()])
+        for (name, block), ok in zip(stats.items(), finite):
+            a_new, g_new = block.a, block.g
             if not ok:
                 self.rejected_statistics += 1
                 self._rejected_blocks.add(name)
@@ -483,14 +517,19 @@ class KFACOptimizer(Optimizer):
 
     def _refresh_eigenbases(self, helpers: list[LayerHelper]) -> bool:
         refresh = self.steps % self.inv_update_freq == 0
-        for helper in helpers:
-            for factor in self.factors[helper.name]:
-                if (refresh or not factor.decomposed) and factor.value is not None and not factor.decompose():
-                    self.eigh_failures += 1
-                    logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", helper.name)
-                if not factor.decomposed:
-                    return False
-        return True
+        due = [
+            (helper.name, factor)
+            for helper in helpers
+            for factor in self.factors[helper.name]
+            if (refresh or not factor.decomposed) and factor.value is not None
+        ]
+        # every process holds the same factors, so every one finds the same list, in the registration's order
+        done = self.distributed.decompose(due) if self.distributed is not None else [f.decompose() for _, f in due]
+        for (name, _), ok in zip(due, done):
+            if not ok:
+                self.eigh_failures += 1
+                logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", name)
+        return all(factor.decomposed for helper in helpers for factor in self.factors[helper.name])
 
     def _skip(self, reason: str) -> None:
         self.skipped_steps += 1
