@@ -7,7 +7,9 @@ Thresholds were set from three seeds (0, 1, 2) with these settings, mean return 
 
 (PPOSGD's returns at 21504 steps, the nearest measured point to its budget; with sb3_kfac 0.2.0's defaults, now
 report_settings(): PPOKFAC 143, 245, 217 and 243, 223, 223, ACKTR 205, 162, 175 and 132, 139, 143.) Random play
-scores about 22 and 8.
+scores about 22 and 8. A seed's return moves with float rounding (a torch thread count, a change of memory
+layout: ACKTR's seed 0 on InvertedPendulum-v5 has given 267 and 209), so the K-FAC thresholds sit at about 0.75
+of the lowest seed's return, above what the 0.2.0 defaults reach where they can.
 """
 
 import gymnasium as gym
@@ -24,11 +26,11 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
 @pytest.mark.parametrize(
     "algo, env_id, budget, threshold",
     [
-        (PPOKFAC, "CartPole-v1", 40960, 200),
-        (ACKTR, "CartPole-v1", 40960, 290),
+        (PPOKFAC, "CartPole-v1", 40960, 180),
+        (ACKTR, "CartPole-v1", 40960, 250),
         (PPOSGD, "CartPole-v1", 20480, 110),
-        (PPOKFAC, "InvertedPendulum-v5", 40960, 280),
-        (ACKTR, "InvertedPendulum-v5", 40960, 210),
+        (PPOKFAC, "InvertedPendulum-v5", 40960, 250),
+        (ACKTR, "InvertedPendulum-v5", 40960, 150),
         (PPOSGD, "InvertedPendulum-v5", 20480, 80),
     ],
 )
@@ -69,7 +71,7 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     assert mean_return >= threshold, f"{algo.__name__} on identity ({task}): {mean_return:.1f} < {threshold}"
 
 
-@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 95), (ACKTR, 85)])
+@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 90), (ACKTR, 80)])
 def test_learns_cartpole_at_short_settings(algo, threshold):
     """CartPole-v1, 256 steps per update, 10k steps, mean training return of the last 100 episodes.
 
