@@ -65,6 +65,9 @@ class DataParallel:
         layout: list[tuple[str, tuple[int, ...] | None, tuple[int, ...]]] = []
         reference = next(iter(stats.values())).g if stats else None
         device = reference.device if reference is not None else _group_device(self.group)
+        # in the statistics' own precision: a sum over a few processes loses nothing that matters, and the
+        # bytes sent are those of the factors (docs/distributed.md counts them)
+        dtype = reference.dtype if reference is not None else torch.get_default_dtype()
         for name, (a_factor, g_factor) in factors.items():
             a_shape: tuple[int, ...] | None = None if a_factor.dim == 1 else (a_factor.dim, a_factor.dim)
             g_shape: tuple[int, ...] = (g_factor.dim,) if g_factor.diagonal else (g_factor.dim, g_factor.dim)
@@ -76,11 +79,10 @@ class DataParallel:
             ):
                 if shape is None:
                     continue
-                total = torch.zeros(shape, dtype=torch.float64, device=device) if value is None else value.double() * count
-                pieces += [total.reshape(-1), torch.tensor([float(count)], dtype=torch.float64, device=device)]
+                total = torch.zeros(shape, dtype=dtype, device=device) if value is None else value * count
+                pieces += [total.reshape(-1), torch.tensor([float(count)], dtype=dtype, device=device)]
         buffer = torch.cat(pieces)
         dist.all_reduce(buffer, op=dist.ReduceOp.SUM, group=self.group)
-        dtype = reference.dtype if reference is not None else torch.get_default_dtype()
         averaged: Statistics = {}
         offset = 0
         for name, a_shape, g_shape in layout:
@@ -94,7 +96,7 @@ class DataParallel:
                 size = _numel(side)
                 summed, rows = buffer[offset : offset + size], int(buffer[offset + size].item())
                 offset += size + 1
-                means.append((summed / rows).reshape(side).to(dtype) if rows > 0 else None)
+                means.append((summed / rows).reshape(side) if rows > 0 else None)
                 counts.append(rows)
             if means[1] is not None:
                 averaged[name] = BlockStatistics(means[0], counts[0], means[1], counts[1])
@@ -178,8 +180,8 @@ def all_reduce_gradients(
             param.grad = torch.zeros_like(param)
     weight = 1.0 if samples is None else float(samples)
     device = params[0].device
-    grads = [p.grad.reshape(-1).double() * weight for p in params if p.grad is not None]
-    flat = torch.cat([*grads, torch.tensor([weight], dtype=torch.float64, device=device)])
+    grads = [p.grad.reshape(-1) * weight for p in params if p.grad is not None]
+    flat = torch.cat([*grads, torch.tensor([weight], dtype=grads[0].dtype, device=device)])
     dist.all_reduce(flat, op=dist.ReduceOp.SUM, group=group)
     total, offset = flat[-1], 0
     for param in params:

@@ -1,0 +1,43 @@
+"""Values that data-parallel K-FAC exchanges per recording, step and refresh, for SB3's MlpPolicy (docs/distributed.md).
+
+Counted from the blocks of PPOKFAC's optimizers at its defaults (the actor's, and the critic's own): the
+statistics' all-reduce carries every block's A and G (or G's diagonal) and their row counts, the gradients'
+all-reduce every parameter and one weight, the eigendecompositions' broadcasts d + d² values per dense factor.
+
+    python benchmarks/comm_volume.py
+"""
+
+from __future__ import annotations
+
+import warnings
+
+from sb3_kfac import PPOKFAC
+from sb3_kfac.kfac import KFACOptimizer
+
+POLICIES = {"Hopper-v5": {}, "Humanoid-v5": dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))}
+
+
+def volume(optimizer: KFACOptimizer) -> tuple[int, int, int]:
+    """(statistics, gradients, eigendecompositions) in values."""
+    statistics = eigen = 0
+    for a, g in optimizer.factors.values():
+        statistics += (a.dim**2 + 1 if a.dim > 1 else 0) + (g.dim if g.diagonal else g.dim**2) + 1
+        eigen += sum(f.dim + f.dim**2 for f in (a, g) if f.dim > 1 and not f.diagonal)
+    gradients = sum(p.numel() for group in optimizer.param_groups for p in group["params"]) + 1
+    return statistics, gradients, eigen
+
+
+def main() -> None:
+    warnings.filterwarnings("ignore")
+    print("| policy | optimizer | statistics per recording | gradients per step | eigendecompositions per refresh |")
+    print("|---|---|---|---|---|")
+    for env, policy_kwargs in POLICIES.items():
+        model = PPOKFAC("MlpPolicy", env, n_steps=64, policy_kwargs=policy_kwargs)
+        for label, optimizer in (("actor", model.policy.optimizer), ("critic", model.critic_optimizer)):
+            assert isinstance(optimizer, KFACOptimizer)
+            cells = [f"{n:,} ({4 * n / 1e6:.3f} MB)".replace(",", " ") for n in volume(optimizer)]
+            print(f"| {env} | {label} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
