@@ -1,8 +1,9 @@
 """Values that data-parallel K-FAC exchanges per recording, step and refresh, for SB3's MlpPolicy (docs/distributed.md).
 
 Counted from the blocks of PPOKFAC's optimizers at its defaults (the actor's, and the critic's own): the
-statistics' all-reduce carries every block's A and G (or G's diagonal) and their row counts, the gradients'
-all-reduce every parameter and one weight, the eigendecompositions' broadcasts d + d² values per dense factor.
+statistics' all-reduce carries every block's A and G (or G's diagonal), the gradients' all-reduce every
+parameter and a flag for it, the eigendecompositions' broadcasts d + d² values per dense factor that is
+decomposed. The row counts, and a check, travel apart as a few int64 values.
 
     python benchmarks/comm_volume.py
 """
@@ -20,10 +21,14 @@ POLICIES = {"Hopper-v5": {}, "Humanoid-v5": dict(net_arch=dict(pi=[256, 256], vf
 def volume(optimizer: KFACOptimizer) -> tuple[int, int, int]:
     """(statistics, gradients, eigendecompositions) in values."""
     statistics = eigen = 0
-    for a, g in optimizer.factors.values():
-        statistics += (a.dim**2 + 1 if a.dim > 1 else 0) + (g.dim if g.diagonal else g.dim**2) + 1
-        eigen += sum(f.dim + f.dim**2 for f in (a, g) if f.dim > 1 and not f.diagonal)
-    gradients = sum(p.numel() for group in optimizer.param_groups for p in group["params"]) + 1
+    free = {h.name for h in optimizer.registration.free_helpers}
+    for name, (a, g) in optimizer.factors.items():
+        statistics += (a.dim**2 if not a.diagonal else 0) + (g.dim if g.diagonal else g.dim**2)
+        if name in free and optimizer.free_curvature == "damping":
+            continue  # stepped by its gradient over the damping: never decomposed
+        eigen += sum(f.dim + f.dim**2 for f in (a, g) if not f.diagonal)
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    gradients = sum(p.numel() + 1 for p in params) + 1
     return statistics, gradients, eigen
 
 

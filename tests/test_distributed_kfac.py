@@ -17,8 +17,8 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 from torch import nn
 
-from sb3_kfac.kfac import KFACOptimizer
-from sb3_kfac.kfac.distributed import DataParallel, all_reduce_gradients, assign
+from sb3_kfac.kfac import Factor, KFACOptimizer
+from sb3_kfac.kfac.distributed import DataParallel, assign
 
 SPLIT = (40, 24)
 STEPS = 3
@@ -36,28 +36,41 @@ class Net(nn.Module):
         return self.body(x) + self.offset
 
 
-def _problem() -> tuple[nn.Module, torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+def _problem(dtype: torch.dtype = torch.float32) -> tuple[nn.Module, torch.Tensor, torch.Tensor, list[torch.Tensor]]:
     torch.manual_seed(0)
-    model = Net()
+    model = Net().to(dtype)
     generator = torch.Generator().manual_seed(1)
     n = sum(SPLIT)
     x, y = torch.randn(n, 5, generator=generator), torch.randn(n, 3, generator=generator)
     noise = [torch.randn(n, 3, generator=generator) for _ in range(STEPS)]  # the Fisher loss's sampled targets
-    return model, x, y, noise
+    return model, x.to(dtype), y.to(dtype), [n.to(dtype) for n in noise]
 
 
-def _train(optimizer: KFACOptimizer, model: nn.Module, x, y, noise, rows: slice, world: bool, poison: int = -1) -> None:
+def _train(optimizer: KFACOptimizer, model: nn.Module, x, y, noise, rows: list[slice], world: bool, poison: int = -1) -> None:
+    """STEPS steps, step k on the samples ``rows[k]``: a recording (none on an empty slice), a gradient, a step."""
     for step in range(STEPS):
-        inputs = x[rows] * (float("nan") if step == poison else 1.0)
+        part = rows[step]
+        inputs = x[part] * (float("nan") if step == poison else 1.0)
         with optimizer.record_curvature() as curvature:
-            out = model(inputs)
-            sampled = out.detach() + noise[step][rows]
-            curvature.backward_per_sample(0.5 * ((out - sampled) ** 2).sum(1))
+            if len(inputs):
+                out = model(inputs)
+                sampled = out.detach() + noise[step][part]
+                curvature.backward_per_sample(0.5 * ((out - sampled) ** 2).sum(1))
         optimizer.zero_grad()
-        ((model(inputs) - y[rows]) ** 2).sum(1).mean().backward()
+        if len(inputs):
+            ((model(inputs) - y[part]) ** 2).sum(1).mean().backward()
         if world:
-            all_reduce_gradients(model.parameters(), samples=rows.stop - rows.start)
+            optimizer.distributed.all_reduce_gradients(model.parameters(), samples=len(inputs))
         optimizer.step()
+
+
+def _rows(rank: int | None, mode: str) -> list[slice]:
+    """Each step's samples of process ``rank`` (None: one process, every process's samples)."""
+    if rank is None:
+        return [slice(0, SPLIT[0]) if mode == "empty" and step == 1 else slice(0, sum(SPLIT)) for step in range(STEPS)]
+    start = sum(SPLIT[:rank])
+    mine = slice(start, start + SPLIT[rank])
+    return [slice(start, start) if mode == "empty" and rank == 1 and step == 1 else mine for step in range(STEPS)]
 
 
 def _settings() -> dict:
@@ -69,17 +82,31 @@ def _worker(rank: int, store: str, out: str, mode: str) -> None:
     dist.init_process_group(
         "gloo", init_method=f"file://{store}", rank=rank, world_size=2, timeout=datetime.timedelta(seconds=60)
     )
+    dense_decompositions = [0]
+    decompose = Factor.decompose
+
+    def counted(factor: Factor) -> bool:
+        dense_decompositions[0] += not factor.diagonal
+        return decompose(factor)
+
+    Factor.decompose = counted  # type: ignore[method-assign]
     try:
-        model, x, y, noise = _problem()
-        decompose = "assigned" if mode == "nan" else mode
-        optimizer = KFACOptimizer(model, distributed=DataParallel(decompose=decompose), **_settings())
-        start = sum(SPLIT[:rank])
+        model, x, y, noise = _problem(torch.float64 if mode == "float64" else torch.float32)
+        settings = _settings()
+        if mode == "mismatch" and rank == 1:
+            settings["max_dense_dim"] = 4  # another block layout: the offset's G is dense here
+        parallel = DataParallel(decompose="everywhere" if mode == "everywhere" else "assigned")
+        parallel.broadcast_parameters(model.parameters())
+        optimizer = KFACOptimizer(model, distributed=parallel, **settings)
         poison = 1 if mode == "nan" and rank == 1 else -1  # one process's second batch is all NaN
-        _train(optimizer, model, x, y, noise, slice(start, start + SPLIT[rank]), world=True, poison=poison)
-        state = optimizer.state_dict()["kfac"]
-        torch.save(
-            {"params": [p.detach() for p in model.parameters()], "kfac": state, "rejected": optimizer.rejected_statistics}, out
-        )
+        try:
+            _train(optimizer, model, x, y, noise, _rows(rank, mode), world=True, poison=poison)
+        except RuntimeError as error:
+            torch.save({"error": str(error)}, out)
+            return
+        result = {"params": [p.detach() for p in model.parameters()], "kfac": optimizer.state_dict()["kfac"]}
+        result.update(rejected=optimizer.rejected_statistics, dense_decompositions=dense_decompositions[0])
+        torch.save(result, out)
     finally:
         dist.destroy_process_group()
 
@@ -102,12 +129,23 @@ def _run_two(tmp_path: Path, mode: str) -> list[dict]:
     return [torch.load(path) for path in outs]
 
 
-@pytest.mark.parametrize("mode", ["assigned", "everywhere"])
+@pytest.mark.parametrize("mode", ["assigned", "everywhere", "empty", "float64"])
 def test_two_processes_step_as_one_process_on_all_their_samples(mode, tmp_path):
+    """ "empty": process 1 has no samples in the second step (it records nothing, its gradient counts 0);
+    "float64": a double-precision model."""
     ranks = _run_two(tmp_path, mode)
-    model, x, y, noise = _problem()
+    model, x, y, noise = _problem(torch.float64 if mode == "float64" else torch.float32)
     optimizer = KFACOptimizer(model, **_settings())
-    _train(optimizer, model, x, y, noise, slice(0, sum(SPLIT)), world=False)
+    single = [0]
+    decompose = Factor.decompose
+
+    def counted(factor: Factor) -> bool:
+        single[0] += not factor.diagonal
+        return decompose(factor)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(Factor, "decompose", counted)
+        _train(optimizer, model, x, y, noise, _rows(None, mode), world=False)
     # the processes agree to the bit: they hold the same factors and take the same step
     for a, b in zip(ranks[0]["params"], ranks[1]["params"]):
         assert torch.equal(a, b)
@@ -116,10 +154,21 @@ def test_two_processes_step_as_one_process_on_all_their_samples(mode, tmp_path):
         torch.testing.assert_close(distributed, param.detach(), rtol=1e-5, atol=1e-6)
     for name, factors in optimizer.state_dict()["kfac"]["factors"].items():
         for side in ("A", "G"):
-            torch.testing.assert_close(
-                ranks[0]["kfac"]["factors"][name][side]["value"], factors[side]["value"], rtol=1e-5, atol=1e-7
-            )
+            expected = factors[side]["value"]
+            torch.testing.assert_close(ranks[0]["kfac"]["factors"][name][side]["value"], expected, rtol=1e-5, atol=1e-7)
     assert ranks[0]["kfac"]["steps"] == STEPS and ranks[0]["kfac"]["skipped_steps"] == 0
+    # "assigned" spreads the dense eigendecompositions: together the processes do what one process does, once
+    counts = [rank["dense_decompositions"] for rank in ranks]
+    if mode == "everywhere":
+        assert counts == [single[0], single[0]]
+    else:
+        assert sum(counts) == single[0] and 0 < counts[0] < single[0]
+
+
+def test_processes_whose_optimizers_differ_stop_with_an_error_before_exchanging_statistics(tmp_path):
+    ranks = _run_two(tmp_path, "mismatch")
+    for rank in ranks:
+        assert "the processes' optimizers differ (their blocks, or their number of steps)" in rank["error"]
 
 
 def test_a_process_s_non_finite_batch_is_rejected_by_every_process_alike(tmp_path):

@@ -1,10 +1,11 @@
 """Data-parallel K-FAC over ``torch.distributed``: what the processes of one optimizer exchange.
 
 Every process holds the whole model and its own samples (decentralized data parallelism, as DD-PPO: no
-parameter server). For the processes to take identical steps they must agree on three things:
+parameter server). For the processes to take identical steps they must start from the same parameters
+(:meth:`DataParallel.broadcast_parameters`) and agree on three things:
 
-- **the gradients**: :func:`all_reduce_gradients` averages them, weighted by each process's sample count,
-  before ``step()`` (the caller's part, as with DDP);
+- **the gradients**: :meth:`DataParallel.all_reduce_gradients` averages them, weighted by each process's sample
+  count, before ``step()`` (the caller's part, as with DDP; the model is not wrapped in DDP);
 - **the curvature statistics**: ``record_curvature()`` hands its statistics to
   :meth:`DataParallel.average_statistics`, which averages every block over all processes weighted by the rows
   behind it, in the registration's fixed block order (so that the collectives always match), before they enter
@@ -14,8 +15,9 @@ parameter server). For the processes to take identical steps they must agree on 
   the result; ``decompose="everywhere"`` has every process decompose every factor instead (no communication,
   the work repeated).
 
-Every collective runs on the optimizer's process group, whose timeout (``init_process_group(timeout=...)``)
-bounds how long the others wait for a process that died or hangs.
+Identical steps to the bit also need the same hardware, libraries and thread counts on every process. Every
+collective runs on the group's timeout (``init_process_group(timeout=...)``), which bounds how long the others
+wait for a process that died or hangs.
 """
 
 from __future__ import annotations
@@ -52,54 +54,86 @@ class DataParallel:
         self.decompose_mode = decompose
         self.rank = dist.get_rank(group)
         self.world_size = dist.get_world_size(group)
+        if self.rank < 0:
+            raise ValueError("DataParallel: invalid group: this process is not one of its members")
+
+    def __reduce__(self) -> tuple:
+        raise TypeError("DataParallel holds a process group and cannot be pickled or copied; build one per process")
+
+    # ------------------------------------------------------------------------------------------- agreement
+
+    def broadcast_parameters(self, params: Iterable[nn.Parameter], src: int = 0) -> None:
+        """Give every process the parameters of process ``src`` (of the group), as DDP does at its start; call it
+        after building the model and after loading it on one process."""
+        with torch.no_grad():
+            for param in params:
+                dist.broadcast(param.data, src=self._global(src), group=self.group)
+
+    def all_reduce_gradients(self, params: Iterable[nn.Parameter], samples: int | None = None) -> None:
+        """:func:`all_reduce_gradients` on this object's group."""
+        all_reduce_gradients(params, samples, self.group)
 
     # ------------------------------------------------------------------------------------------- statistics
 
-    def average_statistics(self, stats: Statistics, factors: Mapping[str, tuple[Factor, Factor]]) -> Statistics:
+    def average_statistics(
+        self,
+        stats: Statistics,
+        factors: Mapping[str, tuple[Factor, Factor]],
+        device: torch.device,
+        dtype: torch.dtype,
+        step: int = 0,
+    ) -> Statistics:
         """Every block's statistics averaged over all processes, each weighted by the rows behind it.
 
-        One all-reduce of the sums and counts of every block of ``factors``, in its order; a block that a
-        process did not record enters with count 0, and a block that no process recorded stays out.
+        The blocks of ``factors``, in its order: a block that a process did not record (or recorded on no
+        samples) enters with count 0, and a block that no process recorded stays out. The counts, with the
+        buffer's size and ``step`` as a check that the processes agree, go first, exactly (int64); then the sums,
+        in ``dtype`` (at least float32) on ``device``, the optimizer's.
+
+        :raises RuntimeError: when the processes' optimizers differ (their blocks or their step counts)
         """
-        pieces: list[Tensor] = []
-        layout: list[tuple[str, tuple[int, ...] | None, tuple[int, ...]]] = []
-        reference = next(iter(stats.values())).g if stats else None
-        device = reference.device if reference is not None else _group_device(self.group)
-        # in the statistics' own precision: a sum over a few processes loses nothing that matters, and the
-        # bytes sent are those of the factors (docs/distributed.md counts them)
-        dtype = reference.dtype if reference is not None else torch.get_default_dtype()
-        for name, (a_factor, g_factor) in factors.items():
-            a_shape: tuple[int, ...] | None = None if a_factor.dim == 1 else (a_factor.dim, a_factor.dim)
-            g_shape: tuple[int, ...] = (g_factor.dim,) if g_factor.diagonal else (g_factor.dim, g_factor.dim)
-            layout.append((name, a_shape, g_shape))
+        wire = torch.promote_types(dtype, torch.float32)
+        layout = [(name, *_shapes(a, g)) for name, (a, g) in factors.items()]
+        counts: list[int] = []
+        for name, a_shape, _ in layout:
             block = stats.get(name)
-            for shape, value, count in (
-                (a_shape, None if block is None else block.a, 0 if block is None else block.a_count),
-                (g_shape, None if block is None else block.g, 0 if block is None else block.g_count),
-            ):
-                if shape is None:
-                    continue
-                total = torch.zeros(shape, dtype=dtype, device=device) if value is None else value * count
-                pieces += [total.reshape(-1), torch.tensor([float(count)], dtype=dtype, device=device)]
+            counts += [0 if block is None or a_shape is None else block.a_count, 0 if block is None else block.g_count]
+        size = sum(_numel(a) if a is not None else 0 for _, a, _ in layout) + sum(_numel(g) for _, _, g in layout)
+        check = torch.tensor([*counts, size, step, 1], dtype=torch.int64, device=device)
+        dist.all_reduce(check, op=dist.ReduceOp.SUM, group=self.group)
+        totals = check.tolist()
+        if totals[-3:] != [self.world_size * size, self.world_size * step, self.world_size]:
+            raise RuntimeError(
+                "DataParallel: the processes' optimizers differ (their blocks, or their number of steps): build the "
+                "same model and optimizer on every process, and load a checkpoint on every one"
+            )
+        pieces: list[Tensor] = []
+        for (name, a_shape, g_shape), a_count, g_count in zip(layout, counts[0::2], counts[1::2]):
+            block = stats.get(name)
+            sides = [(g_shape, None if block is None else block.g, g_count)]
+            if a_shape is not None:
+                sides.insert(0, (a_shape, None if block is None else block.a, a_count))
+            for shape, value, count in sides:
+                # a process with no samples sends zeros, never 0 × its (undefined) mean
+                if value is None or count == 0:
+                    pieces.append(torch.zeros(_numel(shape), dtype=wire, device=device))
+                else:
+                    pieces.append((value.to(device=device, dtype=wire) * count).reshape(-1))
         buffer = torch.cat(pieces)
         dist.all_reduce(buffer, op=dist.ReduceOp.SUM, group=self.group)
         averaged: Statistics = {}
         offset = 0
-        for name, a_shape, g_shape in layout:
+        for (name, a_shape, g_shape), a_rows, g_rows in zip(layout, totals[0:-3:2], totals[1:-3:2]):
             means: list[Tensor | None] = []
-            counts: list[int] = []
-            for side in (a_shape, g_shape):
+            for side, rows in ((a_shape, a_rows), (g_shape, g_rows)):
                 if side is None:
                     means.append(None)
-                    counts.append(0)
                     continue
-                size = _numel(side)
-                summed, rows = buffer[offset : offset + size], int(buffer[offset + size].item())
-                offset += size + 1
-                means.append((summed / rows).reshape(side) if rows > 0 else None)
-                counts.append(rows)
-            if means[1] is not None:
-                averaged[name] = BlockStatistics(means[0], counts[0], means[1], counts[1])
+                summed = buffer[offset : offset + _numel(side)]
+                offset += _numel(side)
+                means.append((summed / rows).reshape(side).to(dtype) if rows > 0 else None)
+            if means[1] is not None and (a_shape is None or means[0] is not None):
+                averaged[name] = BlockStatistics(means[0], a_rows, means[1], g_rows)
         return averaged
 
     # ------------------------------------------------------------------------------------ eigendecompositions
@@ -128,25 +162,27 @@ class DataParallel:
             factors = [due[i][1] for i in mine]
             reference = factors[0].value
             assert reference is not None  # a due factor has a value
+            wire = reference.dtype
             if source == self.rank:
-                buffer = torch.cat(
-                    [torch.tensor([float(results[i]) for i in mine], dtype=reference.dtype, device=reference.device)]
-                    + [_decomposition(f) for f in factors]
-                )
+                flags = torch.tensor([float(results[i]) for i in mine], dtype=wire, device=reference.device)
+                buffer = torch.cat([flags] + [_decomposition(f).to(wire) for f in factors])
             else:
                 size = len(mine) + sum(f.dim + f.dim * f.dim for f in factors)
-                buffer = torch.empty(size, dtype=reference.dtype, device=reference.device)
-            dist.broadcast(buffer, src=dist.get_global_rank(self.group, source) if self.group else source, group=self.group)
-            flags, offset = buffer[: len(mine)].tolist(), len(mine)
-            for i, factor, ok in zip(mine, factors, flags):
+                buffer = torch.empty(size, dtype=wire, device=reference.device)
+            dist.broadcast(buffer, src=self._global(source), group=self.group)
+            offset = len(mine)
+            for i, factor, ok in zip(mine, factors, buffer[: len(mine)].tolist()):
                 size = factor.dim + factor.dim * factor.dim
                 if ok and source != self.rank:
-                    chunk = buffer[offset : offset + size]
+                    chunk = buffer[offset : offset + size].to(factor.value.dtype)  # type: ignore[union-attr]
                     eigvecs = chunk[factor.dim :].reshape(factor.dim, factor.dim)
                     factor.set_decomposition(chunk[: factor.dim].clone(), eigvecs.clone())
                 results[i] = bool(ok)
                 offset += size
         return results
+
+    def _global(self, rank: int) -> int:
+        return rank if self.group is None else dist.get_global_rank(self.group, rank)
 
 
 def assign(dims: Sequence[int], world_size: int) -> list[int]:
@@ -166,28 +202,49 @@ def all_reduce_gradients(
 ) -> None:
     """Average the parameters' ``.grad`` over the processes of ``group``, in place, in one all-reduce.
 
-    :param params: the parameters, in the same order on every process; a missing ``.grad`` counts as zero
-        (and is set, so that every process steps the same parameters)
+    A parameter that has a gradient on some process gets the average (a process without one counts as zero);
+    one that has none anywhere keeps none, as in one process.
+
+    :param params: the parameters, in the same order on every process
     :param samples: this process's number of samples, to weight its gradient by (None: equal weights); with
-        per-process batch means, the result is then the mean gradient over all samples
+        per-process batch means, the result is then the mean gradient over all samples. A process with 0
+        samples contributes nothing.
     :param group: the process group (None: the default group)
     """
     params = [p for p in params if p.requires_grad]
     if not params:
         return
-    for param in params:
-        if param.grad is None:
-            param.grad = torch.zeros_like(param)
     weight = 1.0 if samples is None else float(samples)
-    device = params[0].device
-    grads = [p.grad.reshape(-1) * weight for p in params if p.grad is not None]
-    flat = torch.cat([*grads, torch.tensor([weight], dtype=grads[0].dtype, device=device)])
+    reference = params[0]
+    wire = torch.promote_types(reference.dtype, torch.float32)
+    pieces = []
+    for param in params:
+        grad = param.grad if weight > 0 else None  # a process with no samples contributes nothing
+        if grad is None:
+            pieces.append(torch.zeros(param.numel() + 1, dtype=wire, device=reference.device))
+        else:
+            pieces += [grad.reshape(-1).to(wire) * weight, torch.ones(1, dtype=wire, device=reference.device)]
+    pieces.append(torch.tensor([weight], dtype=wire, device=reference.device))
+    flat = torch.cat(pieces)
     dist.all_reduce(flat, op=dist.ReduceOp.SUM, group=group)
-    total, offset = flat[-1], 0
+    total = float(flat[-1])
+    offset = 0
     for param in params:
         size = param.numel()
-        param.grad.copy_((flat[offset : offset + size] / total).reshape(param.shape))  # type: ignore[union-attr]
-        offset += size
+        summed, anywhere = flat[offset : offset + size], bool(flat[offset + size] > 0)
+        offset += size + 1
+        if not anywhere or total <= 0:
+            param.grad = None
+        elif param.grad is None:
+            param.grad = (summed / total).reshape(param.shape).to(param.dtype)
+        else:
+            param.grad.copy_((summed / total).reshape(param.shape))
+
+
+def _shapes(a: Factor, g: Factor) -> tuple[tuple[int, ...] | None, tuple[int, ...]]:
+    """The shapes of a block's A and G statistics (None: a free parameter's A, which is [1] and not recorded)."""
+    a_shape = None if a.dim == 1 and a.diagonal else (a.dim, a.dim)
+    return a_shape, ((g.dim,) if g.diagonal else (g.dim, g.dim))
 
 
 def _decomposition(factor: Factor) -> Tensor:
@@ -196,7 +253,7 @@ def _decomposition(factor: Factor) -> Tensor:
     assert reference is not None
     if factor.eigvals is None or factor.eigvecs is None:
         return reference.new_zeros(factor.dim + factor.dim * factor.dim)
-    return torch.cat([factor.eigvals.reshape(-1), factor.eigvecs.reshape(-1)]).to(reference.dtype)
+    return torch.cat([factor.eigvals.reshape(-1), factor.eigvecs.reshape(-1)])
 
 
 def _numel(shape: tuple[int, ...]) -> int:
@@ -204,10 +261,3 @@ def _numel(shape: tuple[int, ...]) -> int:
     for side in shape:
         size *= side
     return size
-
-
-def _group_device(group: dist.ProcessGroup | None) -> torch.device:
-    """Where a collective of ``group`` wants its tensors: the current GPU under NCCL, else the CPU."""
-    if dist.get_backend(group) == dist.Backend.NCCL:
-        return torch.device("cuda", torch.cuda.current_device())
-    return torch.device("cpu")

@@ -350,7 +350,8 @@ class KFACOptimizer(Optimizer):
             recorder.targets.clear()
         stats = self._statistics(recorder)
         if self.distributed is not None:
-            stats = self.distributed.average_statistics(stats, self.factors)
+            reference = self.param_groups[0]["params"][0]
+            stats = self.distributed.average_statistics(stats, self.factors, reference.device, reference.dtype, self.steps)
         self.merge_statistics(stats)
 
     def _forward_hook(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
@@ -376,7 +377,8 @@ class KFACOptimizer(Optimizer):
     def _statistics(self, recorder: CurvatureRecorder) -> Statistics:
         stats: Statistics = {}
         for name, acc in recorder.accumulators.items():
-            if acc.g_sum is None:  # a forward without a backward gives no curvature
+            # a forward without a backward gives no curvature, and an empty batch none either (not 0/0)
+            if acc.g_sum is None or acc.g_samples == 0 or (acc.a_sum is not None and acc.a_rows == 0):
                 continue
             a_new = None if acc.a_sum is None else acc.a_sum / acc.a_rows
             stats[name] = BlockStatistics(a_new, acc.a_rows, acc.g_sum / acc.g_samples, acc.g_samples)
