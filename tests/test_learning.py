@@ -20,7 +20,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
+from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
 
 
 @pytest.mark.parametrize(
@@ -50,6 +50,8 @@ def _identity_env(kind: str) -> gym.Env:
     [
         (PPOKFAC, "discrete", 3000, {}, 90),
         (ACKTR, "discrete", 3000, {}, 90),
+        (PPOKFAC, "discrete", 3000, report_settings(), 90),  # the settings the report's sweeps run
+        (ACKTR, "discrete", 3000, report_settings(), 90),
         (PPOKFAC, "box", 3000, dict(n_steps=256), 90),
         (ACKTR, "box", 3500, dict(n_steps=256), 65),
     ],
@@ -57,11 +59,11 @@ def _identity_env(kind: str) -> gym.Env:
 def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwargs, threshold):
     """SB3's own identity tests (test_identity.py: same envs, γ, budgets, deterministic evaluation over 20 episodes).
 
-    Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100 (SB3's
-    PPO and A2C at their defaults: 100 each). Box, 256 steps per update: PPOKFAC 100, 100, 95.9 (72–85 with
-    report_settings(), 100 with log_std's damping-only step alone); ACKTR 100, 67.3, 79.7 (61.8–100 with
-    report_settings(); 91.2, 93.2, 91.2 with the critic fitted by Adam). SB3's PPO with 256 steps per update:
-    88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
+    Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100, at
+    the defaults and with report_settings() (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per
+    update: PPOKFAC 100, 100, 95.9 (72–85 with report_settings(), 100 with log_std's damping-only step alone);
+    ACKTR 100, 67.3, 79.7 (61.8–100 with report_settings(); 91.2, 93.2, 91.2 with the critic fitted by Adam).
+    SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
     """
     gamma = 0.4 if task == "discrete" else 0.95
     policy_kwargs = {} if task == "discrete" else dict(net_arch=[64, 64])
