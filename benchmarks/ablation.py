@@ -358,6 +358,41 @@ def final_rows(
     return lines + [""], shown
 
 
+def against_defaults_rows(
+    settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int
+) -> list[str]:
+    """PPOKFAC's candidates against its 0.2.0 defaults at ``budget`` steps: what changing the defaults changed.
+
+    Welch's test on the AUC and on R@T, Holm's correction over a family fixed in advance (candidate × environment
+    × the two measures; one still short of its seeds counts with p = 1).
+    """
+    chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
+    family = len(chosen) * len(ENVS) * 2
+    compared: list[tuple[str, str, str, np.ndarray, np.ndarray]] = []
+    for env in ENVS:
+        defaults = settings.get((*DEFAULTS, env))
+        for variant in chosen:
+            runs = settings.get(("ppokfac", variant, env))
+            if defaults is not None and runs is not None and min(runs.n, defaults.n) >= FINAL_SEEDS:
+                for measure in ("auc", "end"):
+                    compared.append(
+                        (env, variant, measure, per_seed(runs, budget, measure), per_seed(defaults, budget, measure))
+                    )
+    tests = [welch(mine, theirs) for *_, mine, theirs in compared]
+    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
+    cells: dict[tuple[str, str], list[str]] = {}
+    for (env, variant, _, _, _), (d, lo, hi, _), p_value in zip(compared, tests, adjusted):
+        word = ("ahead" if d > 0 else "behind") if p_value < ALPHA else "not separated"
+        cells.setdefault((env, variant), []).append(f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {p_value:.2f}: {word}")
+    lines = [
+        f"| env | setting | ΔAUC vs 0.2.0 defaults [95% CI], Holm p | ΔR@{_k(budget)} vs 0.2.0 defaults [95% CI], Holm p |",
+        "|---|---|---|---|",
+    ]
+    for (env, variant), row in cells.items():
+        lines.append(f"| {env} | {variant} | " + " | ".join(row) + " |")
+    return lines + [""] if cells else [f"*(the 0.2.0 defaults and a candidate have {FINAL_SEEDS} seeds nowhere yet)*", ""]
+
+
 def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int) -> list[str]:
     """ACKTR's defaults and candidates at ``budget`` steps beside the TD3 paper's ACKTR figures."""
     variants = ["default", *sorted(variant for algo, variant in candidates if algo == "acktr")]
@@ -412,6 +447,12 @@ def final_section(
             plot(env, rows, budget, figures / name)
             lines += [f"![{env}, {_k(budget)} steps](ablation/{name})", ""]
     lines += [
+        "### Against the 0.2.0 defaults",
+        "",
+        "What changing the defaults changed: the candidate against PPOKFAC's 0.2.0 defaults (the report's settings),",
+        "Welch's test with Holm's correction over this table's comparisons, fixed in advance as above.",
+        "",
+        *against_defaults_rows(settings, candidates, budget),
         "### ACKTR against the published ACKTR",
         "",
         "ACKTR (PPOKFAC's update with one epoch and A2C's loss) with the same changes, on the environments where",

@@ -124,6 +124,8 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     assert rows["HalfCheetah-v5"].count("**not inferior**") == 2
     # linear curves: R@250k is a quarter of the level
     assert "| Reacher-v5 | candidate | 5 | " in stage and " | 750 | 1500 | 3000 | " in rows["Reacher-v5"]
+    against = stage.split("### Against the 0.2.0 defaults")[1].split("### ACKTR")[0]
+    assert against.count(": ahead") == 6  # every level above the defaults' 500, in both measures
     acktr = stage.split("### ACKTR")[1]
     # the maximum of the mean curve of 2500, 2501, 2502 at its end; the published 2428 beside it
     assert "| Hopper-v5 | ACKTR candidate | 3 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr
