@@ -118,7 +118,8 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
     stage = out.read_text().split("## The second stage")[1]
-    rows = {line.split(" | ")[0][2:]: line for line in stage.splitlines() if "| candidate |" in line}
+    table = stage.split("### Against")[0]
+    rows = {line.split(" | ")[0][2:]: line for line in table.splitlines() if "| candidate |" in line}
     assert rows["Reacher-v5"].count("**ahead**") == 2
     assert rows["Hopper-v5"].count("**behind**") == 2
     assert rows["HalfCheetah-v5"].count("**not inferior**") == 2
@@ -137,7 +138,8 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
     stage = out.read_text().split("## The second stage")[1]
-    rows = {line.split(" | ")[0][2:]: line for line in stage.splitlines() if "| candidate |" in line}
+    table = stage.split("### Against")[0]
+    rows = {line.split(" | ")[0][2:]: line for line in table.splitlines() if "| candidate |" in line}
     assert "needs 5 seeds" in rows["Reacher-v5"] and "**" not in rows["Reacher-v5"]
 
 
