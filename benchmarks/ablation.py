@@ -302,6 +302,31 @@ def _k(step: int) -> str:
     return f"{step // 1000}k" if step < 1_000_000 else f"{step / 1e6:g}M"
 
 
+def _compare_fixed_family(
+    settings: dict[tuple[str, str, str], Runs], chosen: list[str], reference: tuple[str, str], budget: int
+) -> tuple[list[tuple[str, str, str, np.ndarray, np.ndarray]], list[tuple[float, float, float, float]], list[float], int]:
+    """PPOKFAC's ``chosen`` variants against ``reference`` on the AUC and R@T, wherever both have their seeds.
+
+    Returns the comparisons (env, variant, measure, per-seed values of each side), Welch's test of each, its
+    Holm-adjusted p over the family fixed in advance (variant × environment × 2 measures; one still short of its
+    seeds counts with p = 1), and the family's size.
+    """
+    family = len(chosen) * len(ENVS) * 2
+    compared = []
+    for env in ENVS:
+        theirs = settings.get((*reference, env))
+        for variant in chosen:
+            runs = settings.get(("ppokfac", variant, env))
+            if theirs is not None and runs is not None and min(runs.n, theirs.n) >= FINAL_SEEDS:
+                for measure in ("auc", "end"):
+                    compared.append(
+                        (env, variant, measure, per_seed(runs, budget, measure), per_seed(theirs, budget, measure))
+                    )
+    tests = [welch(mine, other) for *_, mine, other in compared]
+    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
+    return compared, tests, adjusted, family
+
+
 def final_rows(
     settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int
 ) -> tuple[list[str], dict[str, list[Runs]]]:
@@ -313,21 +338,11 @@ def final_rows(
     mean above (1 − MARGIN) of PPOSGD's level (``not_inferior``).
     """
     chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
-    family = len(chosen) * len(ENVS) * 2
-    compared: list[tuple[str, str, Runs, Runs]] = []  # (env, measure, candidate, PPOSGD) with their seeds
-    for env in ENVS:
-        reference = settings.get((*PPOSGD, env))
-        for variant in chosen:
-            runs = settings.get(("ppokfac", variant, env))
-            if reference is not None and runs is not None and min(runs.n, reference.n) >= FINAL_SEEDS:
-                compared += [(env, measure, runs, reference) for measure in ("auc", "end")]
-    tests = [welch(per_seed(r, budget, m), per_seed(ref, budget, m)) for _, m, r, ref in compared]
-    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
+    compared, tests, adjusted, family = _compare_fixed_family(settings, chosen, PPOSGD, budget)
     results = {}
-    for (env, measure, runs, reference), test, p_value in zip(compared, tests, adjusted):
-        mine, theirs = per_seed(runs, budget, measure), per_seed(reference, budget, measure)
+    for (env, variant, measure, mine, theirs), test, p_value in zip(compared, tests, adjusted):
         low, ok = not_inferior(mine, theirs, MARGIN, ALPHA / family)
-        results[(env, measure, runs.variant)] = (test, p_value, low, verdict(test[0], p_value, ok))
+        results[(env, measure, variant)] = (test, p_value, low, verdict(test[0], p_value, ok))
     header = "| env | setting | seeds | AUC mean [95% CI] | " + " | ".join(f"R@{_k(c)}" for c in FINAL_CHECKPOINTS)
     lines = [
         header + " | ΔAUC vs PPOSGD [95% CI], Holm p, NI bound | ΔR@1M vs PPOSGD [95% CI], Holm p, NI bound |",
@@ -367,19 +382,7 @@ def against_defaults_rows(
     × the two measures; one still short of its seeds counts with p = 1).
     """
     chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
-    family = len(chosen) * len(ENVS) * 2
-    compared: list[tuple[str, str, str, np.ndarray, np.ndarray]] = []
-    for env in ENVS:
-        defaults = settings.get((*DEFAULTS, env))
-        for variant in chosen:
-            runs = settings.get(("ppokfac", variant, env))
-            if defaults is not None and runs is not None and min(runs.n, defaults.n) >= FINAL_SEEDS:
-                for measure in ("auc", "end"):
-                    compared.append(
-                        (env, variant, measure, per_seed(runs, budget, measure), per_seed(defaults, budget, measure))
-                    )
-    tests = [welch(mine, theirs) for *_, mine, theirs in compared]
-    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
+    compared, tests, adjusted, _ = _compare_fixed_family(settings, chosen, DEFAULTS, budget)
     cells: dict[tuple[str, str], list[str]] = {}
     for (env, variant, _, _, _), (d, lo, hi, _), p_value in zip(compared, tests, adjusted):
         word = ("ahead" if d > 0 else "behind") if p_value < ALPHA else "not separated"

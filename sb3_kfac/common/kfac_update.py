@@ -348,10 +348,10 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _choose_critic_fit(self, algorithm: str) -> None:
         """critic_fit="auto": "kfac" where the critic shares no parameter with the actor, else "joint"."""
-        shared = shared_parameters(self.policy)
         if not any(p.requires_grad for p in self.policy.parameters()):
             self.critic_fit = "joint"  # nothing to split: the optimizer's own error says what is wrong
             return
+        shared = shared_parameters(self.policy)
         if not shared:
             self.critic_fit = "kfac"
             self._resolve_critic(algorithm)
@@ -635,15 +635,22 @@ def _caller_level() -> int:
     return level
 
 
+def _zip_target(path: Any) -> pathlib.Path | None:
+    """The file SB3's ``load`` opens for a path (``.zip`` added as SB3 adds it); None for a file object or a
+    missing file (SB3's own error names it)."""
+    if not isinstance(path, (str, pathlib.Path)):
+        return None
+    target = pathlib.Path(path)
+    if not target.exists() and pathlib.Path(f"{target}.zip").exists():
+        target = pathlib.Path(f"{target}.zip")
+    return target if target.exists() else None
+
+
 def _check_zip(algorithm: str, path: Any) -> None:
     """A clear error for a file that is not a whole zip (SB3 reports one as "No data found in the saved file")."""
-    if not isinstance(path, (str, pathlib.Path)):
+    target = _zip_target(path)
+    if target is None:
         return
-    target = pathlib.Path(path)
-    if not target.exists() and pathlib.Path(f"{target}.zip").exists():  # SB3 adds .zip as it saves
-        target = pathlib.Path(f"{target}.zip")
-    if not target.exists():
-        return  # SB3's own error names the missing file
     try:
         with zipfile.ZipFile(target) as archive:
             # a cut SB3 zip may still open as one of the torch archives stored inside it: its own "data" is gone
@@ -660,9 +667,8 @@ def _check_zip(algorithm: str, path: Any) -> None:
 def _saved_settings(path: Any) -> set[str]:
     """The names of the settings in a saved zip's "data" entry (a file object is read and rewound)."""
     if isinstance(path, (str, pathlib.Path)):
-        target = pathlib.Path(path)
-        target = target if target.exists() else pathlib.Path(f"{target}.zip")
-        if not target.exists():
+        target = _zip_target(path)
+        if target is None:
             return set()  # SB3's own error names the missing file
         with zipfile.ZipFile(target) as archive:
             return set(json.loads(archive.read("data")))
