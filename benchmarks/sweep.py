@@ -17,6 +17,8 @@ Every run writes its learning curve as it goes, one row per iteration, to
   step-size rule reads. K-FAC runs measure it themselves (``kl_after_update``); for PPOSGD the harness
   measures the same thing around ``train()``, outside ``train_time``;
 - ``trust_scale``: the last K-FAC step's trust-region scale ν (1: the KL clip did not bind; K-FAC runs only).
+- ``policy_std``: the mean standard deviation of a Gaussian policy, exp(``log_std``) (empty for other policies;
+  runs before sb3_kfac 0.3.0's second stage lack the column).
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
@@ -57,6 +59,7 @@ FIELDS = [
     "learning_rate",
     "kl",
     "trust_scale",
+    "policy_std",
 ]
 
 
@@ -125,6 +128,14 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
 # ---------------------------------------------------------------------------------------------- one run (child)
 
 
+def _policy_std(model: Any) -> str:
+    """The mean standard deviation of a Gaussian policy's state-independent ``log_std``; empty for other policies."""
+    log_std = getattr(model.policy, "log_std", None)
+    if log_std is None:
+        return ""
+    return f"{log_std.detach().exp().mean().item():.6g}"
+
+
 def run_one(run: Run, results: Path) -> None:
     import numpy as np
     import torch
@@ -168,6 +179,7 @@ def run_one(run: Run, results: Path) -> None:
                     "learning_rate": f"{model.policy.optimizer.param_groups[0]['lr']:.6g}",
                     "kl": "" if kl is None else f"{kl:.6g}",
                     "trust_scale": "" if optimizer is None else f"{optimizer.last_trust_scale:.6g}",
+                    "policy_std": _policy_std(model),
                 }
             )
             self.file.flush()

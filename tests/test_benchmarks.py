@@ -69,6 +69,8 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
             assert all(0 < float(r["kl"]) < 1 for r in rows)
             scales = [r["trust_scale"] for r in rows]
             assert all(0 < float(x) <= 1 for x in scales) if algo == "ppokfac" else scales == [""] * len(rows)
+            # the Gaussian policy's std starts at exp(0) = 1 and the updates move it
+            assert all(0 < float(r["policy_std"]) < 10 and float(r["policy_std"]) != 1.0 for r in rows)
         summary = json.loads((results / f"{algo}__Pendulum-v1__small__4k__s0.json").read_text())
         assert summary["hyperparams"]["n_steps"] == "256" and summary["overrides"] == {"n_steps": 256}
         assert summary["final_return"] == pytest.approx(float(small[-1]["mean_return"]), abs=1e-3)

@@ -119,6 +119,28 @@ groups:
     seeds: [3, 4]
     n_timesteps: 1000000
     variants: *candidate
+  # the second stage's candidate with log_std's exact Fisher block instead of its damping: at the damping, the
+  # policy's std fell to 0.1 by 225k steps on HalfCheetah (PPOSGD's: 0.53) and the runs that stalled did so
+  # from there on (benchmarks/sweeps/diagnose_policy_std.yml, one seed, 300k steps)
+  final_log_std_exact:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [HalfCheetah-v5, Hopper-v5, Reacher-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants: &candidate_exact
+      kfac_critic_5+delta_0.01:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+  final_log_std_exact_seeds_3_4:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [HalfCheetah-v5, Hopper-v5, Reacher-v5]
+    seeds: [3, 4]
+    n_timesteps: 1000000
+    variants: *candidate_exact
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
