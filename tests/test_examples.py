@@ -62,3 +62,11 @@ def test_zoo_command_lines(tmp_path):
     assert not PPOKFAC.load(logs / "ppokfac" / "Swimmer-v5_1" / "Swimmer-v5.zip").adaptive_lr
     assert len(list((logs / "ppokfac").glob("report_Hopper-v5_2-trials-2048-*.csv"))) == 1
     assert list((tmp_path / "runs" / "Hopper-v5").glob("PPOKFAC_1/events.out.tfevents*"))
+
+
+def test_distributed_script_under_torchrun(tmp_path):
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2"]
+    out = _run([*command, str(EXAMPLES / "distributed_hopper.py"), "--timesteps", "2048"], tmp_path)
+    assert "ppokfac trained 2048 steps on each of 2 ranks" in out
+    assert PPOKFAC.load(tmp_path / "ppokfac_Hopper-v5_distributed.zip").num_timesteps == 2048
+    assert (tmp_path / "ppokfac_Hopper-v5_distributed_vecnormalize.pkl").is_file()

@@ -13,6 +13,7 @@ from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticP
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from torch import Tensor
 
+from sb3_kfac.common.distributed import Distributed
 from sb3_kfac.common.kfac_update import KFACAlgorithm, batch_actions
 
 SelfACKTR = TypeVar("SelfACKTR", bound="ACKTR")
@@ -73,6 +74,9 @@ class ACKTR(KFACAlgorithm, A2C):
         only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
         3e-4, weight_decay_mode "damping", inv_update_freq 2 (the ACKTR code's value-function optimizer, its
         weight decay in the damping rather than the loss)
+    :param distributed: data-parallel training over torch.distributed (:doc:`/distributed`): False (one process),
+        True (the default process group, initialized from torchrun's environment where needed) or a
+        :class:`~sb3_kfac.common.distributed.Distributed`; not saved with the model
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
@@ -115,6 +119,7 @@ class ACKTR(KFACAlgorithm, A2C):
         n_critic_epochs: int | None = None,
         critic_batch_size: int | None = None,
         critic_kfac_kwargs: dict[str, Any] | None = None,
+        distributed: bool | Distributed = False,
         _init_setup_model: bool = True,
     ) -> None:
         if use_rms_prop or rms_prop_eps != 1e-5:
@@ -136,6 +141,7 @@ class ACKTR(KFACAlgorithm, A2C):
             n_critic_epochs,
             critic_batch_size,
             critic_kfac_kwargs,
+            distributed,
         )
         super().__init__(
             policy,
@@ -171,7 +177,7 @@ class ACKTR(KFACAlgorithm, A2C):
         log_prob = distribution.log_prob(batch_actions(self.action_space, batch.actions))
         advantages = batch.advantages
         if self.normalize_advantage:
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+            advantages = self.normalized_advantages(advantages)
         policy_loss = -(advantages * log_prob).mean()
         entropy = distribution.entropy()
         entropy_loss = torch.mean(log_prob) if entropy is None else -torch.mean(entropy)

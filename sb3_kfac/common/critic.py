@@ -28,7 +28,10 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.utils import explained_variance
 from torch import Tensor, nn
 
+from sb3_kfac.common.distributed import Distributed
+from sb3_kfac.common.fisher import critic_fisher_losses
 from sb3_kfac.kfac import KFACOptimizer
+from sb3_kfac.kfac.distributed import DataParallel
 
 CRITIC_FITS = ("joint", "kfac", "adam")
 
@@ -123,11 +126,17 @@ def _head_gradients(
 
 
 def make_critic_optimizer(
-    policy: ActorCriticPolicy, fit: str, params: list[nn.Parameter], learning_rate: float, kfac_kwargs: dict[str, Any]
+    policy: ActorCriticPolicy,
+    fit: str,
+    params: list[nn.Parameter],
+    learning_rate: float,
+    kfac_kwargs: dict[str, Any],
+    data_parallel: DataParallel | None = None,
 ) -> torch.optim.Optimizer:
-    """The critic's own optimizer: K-FAC over the critic's parameters of ``policy``, or Adam."""
+    """The critic's own optimizer: K-FAC over the critic's parameters of ``policy`` (its statistics averaged over
+    the ranks by ``data_parallel``), or Adam."""
     if fit == "kfac":
-        return KFACOptimizer(policy, lr=learning_rate, params=params, **kfac_kwargs)
+        return KFACOptimizer(policy, lr=learning_rate, params=params, distributed=data_parallel, **kfac_kwargs)
     # SB3's PPO uses Adam with eps 1e-5 (its policies' default optimizer_kwargs)
     return torch.optim.Adam(params, lr=learning_rate, eps=1e-5)
 
@@ -140,6 +149,7 @@ def fit_critic(
     n_epochs: int,
     batch_size: int | None,
     value_loss: ValueLoss,
+    distributed: Distributed | None = None,
 ) -> dict[str, float]:
     """Fit the critic to the rollout's value targets: ``n_epochs`` passes in batches of ``batch_size``.
 
@@ -153,6 +163,7 @@ def fit_critic(
     :param n_epochs: passes over the rollout
     :param batch_size: samples per step (None: the whole rollout)
     :param value_loss: the loss of the values of a batch
+    :param distributed: the ranks of data-parallel training, whose gradients are averaged before each step
     :return: the mean value loss over the steps (``value_loss``, SB3's key) and the explained variance of the fitted
         critic on the batch
     """
@@ -165,10 +176,7 @@ def fit_critic(
             if isinstance(optimizer, KFACOptimizer):
                 with optimizer.record_curvature() as curvature:
                     values = policy.predict_values(batch.observations).flatten()
-                    with torch.no_grad():
-                        noisy = values + torch.randn_like(values)
-                    # the Gauss-Newton matrix of a unit-variance Gaussian output model of the values
-                    fisher_losses = (values - noisy).pow(2)
+                    fisher_losses = critic_fisher_losses(values)
                     if free:  # a critic's own free parameters (a norm layer's scale) need per-sample gradients
                         curvature.backward_per_sample(fisher_losses, retain_graph=True, params=free)
                     else:
@@ -178,6 +186,8 @@ def fit_critic(
             loss = value_loss(batch, values)
             optimizer.zero_grad()
             loss.backward()
+            if distributed is not None:
+                distributed.average_gradients(params, len(batch.returns))
             if not kfac:
                 torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)
             optimizer.step()

@@ -87,5 +87,16 @@ def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_
                 actions = distribution.bijector.forward(actions)
         else:
             actions = distribution.sample()
+    return -distribution.log_prob(actions) + vf_fisher_coef * critic_fisher_losses(values)
+
+
+def critic_fisher_losses(values: Tensor) -> Tensor:
+    """Per-sample Gauss-Newton losses of the critic, (vᵢ − stopgrad(vᵢ + εᵢ))², εᵢ ~ N(0, 1): the Fisher of a
+    unit-variance Gaussian output model of the values.
+
+    :param values: the critic's values for the batch, shape (B,)
+    :return: per-sample losses, shape (B,)
+    """
+    with torch.no_grad():
         noisy_values = values + torch.randn_like(values)
-    return -distribution.log_prob(actions) + vf_fisher_coef * (values - noisy_values).pow(2)
+    return (values - noisy_values).pow(2)

@@ -56,6 +56,14 @@ from sb3_kfac.common.critic import (
     shared_parameters,
     split_parameters,
 )
+from sb3_kfac.common.distributed import (
+    Distributed,
+    SyncVecNormalize,
+    rank_seed,
+    resolve,
+    silence_other_ranks,
+    vec_normalize_sync,
+)
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
 from sb3_kfac.kfac import KFACOptimizer
 
@@ -98,6 +106,7 @@ _OWN_SETTINGS = (
     "n_critic_epochs",
     "critic_batch_size",
     "critic_kfac_kwargs",
+    "distributed",
 )
 
 # updates in a row whose every K-FAC step was skipped before training stops with an error instead of running on
@@ -116,6 +125,7 @@ def kfac_step(
     training_loss: TrainingLoss,
     vf_fisher_coef: float,
     max_grad_norm: float | None = None,
+    distributed: Distributed | None = None,
 ) -> dict[str, float] | None:
     """Record the true Fisher on ``batch``, then take one K-FAC step on the training loss's gradient.
 
@@ -125,6 +135,8 @@ def kfac_step(
     :param training_loss: the algorithm's loss on the batch, computed from this step's forward pass
     :param vf_fisher_coef: weight of the critic's Gauss-Newton term in the Fisher loss
     :param max_grad_norm: clip the gradient to this norm before preconditioning (None: no clipping)
+    :param distributed: the ranks of data-parallel training, whose gradients are averaged before the clipping
+        (the optimizer averages their statistics itself)
     :return: the training loss's metrics, or None when ``training_loss`` stopped the update (no step taken)
     """
     with optimizer.record_curvature() as curvature:
@@ -143,9 +155,12 @@ def kfac_step(
     loss, metrics = result
     optimizer.zero_grad()
     loss.backward()
+    # the optimizer's own parameters: a critic fitted apart has gradients of its own
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    if distributed is not None:
+        distributed.average_gradients(params, len(batch.returns))
     if max_grad_norm is not None:
-        # the optimizer's own parameters: a critic fitted apart has gradients of its own
-        torch.nn.utils.clip_grad_norm_([p for group in optimizer.param_groups for p in group["params"]], max_grad_norm)
+        torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
     optimizer.step()
     return metrics
 
@@ -184,6 +199,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     critic_batch_size: int | None
     critic_kfac_kwargs: dict[str, Any]
     critic_optimizer: torch.optim.Optimizer | None
+    distributed: Distributed | None
+    _vec_normalize_sync: SyncVecNormalize | None = None
 
     def _init_kfac(
         self,
@@ -199,8 +216,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         n_critic_epochs: int | None = None,
         critic_batch_size: int | None = None,
         critic_kfac_kwargs: dict[str, Any] | None = None,
+        distributed: bool | Distributed = False,
     ) -> None:
         algorithm = type(self).__name__
+        if not isinstance(distributed, (bool, Distributed)):
+            resolve(algorithm, distributed)  # names the bad value
         self._init_critic(algorithm, critic_fit, critic_learning_rate, n_critic_epochs, critic_batch_size, critic_kfac_kwargs)
         initial = _check_learning_rate(algorithm, learning_rate)
         # rl-zoo3 wraps a float learning rate in ConstantSchedule: that is not a schedule to warn about
@@ -246,6 +266,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
         self.kl_after_update = None
         self.skipped_updates = 0  # updates in a row that took no step
+        self.distributed = distributed  # type: ignore[assignment]  # resolved in _setup_model, as load() sets it
 
     def _init_critic(
         self,
@@ -316,13 +337,19 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         ent_coef, vf_coef = self.ent_coef, self.vf_coef  # type: ignore[attr-defined]
         _check(algorithm, "ent_coef", ent_coef, _finite(ent_coef), "a finite float")
         _check(algorithm, "vf_coef", vf_coef, _finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
+        self.distributed = resolve(algorithm, getattr(self, "distributed", False))
+        self.seed = rank_seed(self.seed, self.distributed)
         super()._setup_model()
+        if self.distributed is not None:
+            self.distributed.broadcast_parameters(self.policy)
         # SB3 builds the policy's optimizer from its parameters only; K-FAC needs the modules, so it replaces it
         try:
             if self.critic_fit == "auto":
                 self._choose_critic_fit(algorithm)
             if self.critic_fit == "joint":
-                self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), **self.kfac_kwargs)
+                self.policy.optimizer = KFACOptimizer(
+                    self.policy, lr=self.lr_schedule(1.0), distributed=self._data_parallel(), **self.kfac_kwargs
+                )
                 return
             self._resolve_critic(algorithm)
             ignored = [f"{name}={value}" for name, value, default in self._joint_only_settings() if value != default]
@@ -334,12 +361,33 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                     stacklevel=_caller_level(),
                 )
             actor, critic = split_parameters(self.policy)
-            self.policy.optimizer = KFACOptimizer(self.policy, lr=self.lr_schedule(1.0), params=actor, **self.kfac_kwargs)
+            self.policy.optimizer = KFACOptimizer(
+                self.policy, lr=self.lr_schedule(1.0), params=actor, distributed=self._data_parallel(), **self.kfac_kwargs
+            )
             self.critic_optimizer = make_critic_optimizer(
-                self.policy, self.critic_fit, critic, self.critic_learning_rate, self.critic_kfac_kwargs
+                self.policy,
+                self.critic_fit,
+                critic,
+                self.critic_learning_rate,
+                self.critic_kfac_kwargs,
+                self._data_parallel() if self.critic_fit == "kfac" else None,
             )
         except ValueError as error:
             raise ValueError(f"{algorithm}: {error}") from error
+
+    def _data_parallel(self) -> Any:
+        """The K-FAC optimizers' collectives (None in one process)."""
+        return None if self.distributed is None else self.distributed.data_parallel()
+
+    def normalized_advantages(self, advantages: Tensor) -> Tensor:
+        """The advantages standardized over the batch: every rank's batch in data-parallel training."""
+        if self.distributed is not None:
+            return self.distributed.normalize(advantages)
+        return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+    def global_mean(self, value: float, samples: int) -> float:
+        """``value``, a mean over this rank's ``samples``, as the mean over every rank's (itself in one process)."""
+        return value if self.distributed is None else self.distributed.mean(value, samples)
 
     def _joint_only_settings(self) -> list[tuple[str, float, float]]:
         """(name, value, default) of the settings that weigh the critic in the joint fit only."""
@@ -461,7 +509,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         return ([*state_dicts, "critic_optimizer"] if self.critic_optimizer is not None else state_dicts), tensors
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "critic_optimizer"]
+        # a process group is this run's, not the model's: load() takes distributed= again
+        return [*super()._excluded_save_params(), "critic_optimizer", "distributed", "_vec_normalize_sync"]
 
     def save(
         self,
@@ -522,6 +571,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         # first, so that no later callback (a checkpoint) sees poisoned statistics
         if self.get_vec_normalize_env() is not None and not _contains(callback, VecNormalizeGuard):
             ours.append(VecNormalizeGuard())
+        # after the guard, which puts back a rank's own poisoned statistics before they are merged
+        if self._vec_normalize_sync is not None:
+            ours.append(self._vec_normalize_sync)
         if self.adaptive_lr and not _contains(callback, KLAdaptiveLR):
             ours.append(KLAdaptiveLR(**self.adaptive_lr_kwargs))
         if ours:
@@ -530,6 +582,12 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
             callback = [*ours, *converted]
         return super()._init_callback(callback, progress_bar)
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
+        self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
+        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
+        silence_other_ranks(self, self.distributed)
+        return total_timesteps, callback
 
     @property
     def kfac_optimizer(self) -> KFACOptimizer:
@@ -556,7 +614,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             # gets in the Fisher loss) is the same in every epoch and in ACKTR
             batches = [whole] if batch_size is None else self.rollout_buffer.get(batch_size)
             for batch in batches:
-                step_metrics = kfac_step(self.policy, optimizer, batch, training_loss, vf_fisher_coef, self.max_grad_norm)
+                step_metrics = kfac_step(
+                    self.policy, optimizer, batch, training_loss, vf_fisher_coef, self.max_grad_norm, self.distributed
+                )
                 if step_metrics is None:
                     stop = True
                     break
@@ -576,6 +636,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.n_critic_epochs,
                 self.critic_batch_size,
                 self.value_loss,
+                self.distributed,
             )
             for key, value in critic_metrics.items():
                 self.logger.record(f"train/{key}", value)
@@ -590,9 +651,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 "statistics), or for settings that make every step non-finite."
             )
         with torch.no_grad():
-            self.kl_after_update = (
-                mean_kl(old_distribution, self.policy.get_distribution(whole.observations)) if took_a_step else None
-            )
+            new_distribution = self.policy.get_distribution(whole.observations)
+            kl = self.global_mean(mean_kl(old_distribution, new_distribution), len(whole.returns)) if took_a_step else None
+            self.kl_after_update = kl
         for key, values in metrics.items():
             self.logger.record(f"train/{key}", float(np.mean(values)))
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())

@@ -14,6 +14,7 @@ from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticP
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from torch import Tensor
 
+from sb3_kfac.common.distributed import Distributed
 from sb3_kfac.common.kfac_update import KFACAlgorithm, TrainingLoss, batch_actions
 
 SelfPPOKFAC = TypeVar("SelfPPOKFAC", bound="PPOKFAC")
@@ -78,6 +79,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
         only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
         3e-4, weight_decay_mode "damping", inv_update_freq 2 (the ACKTR code's value-function optimizer, its
         weight decay in the damping rather than the loss)
+    :param distributed: data-parallel training over torch.distributed (:doc:`/distributed`): False (one process),
+        True (the default process group, initialized from torchrun's environment where needed) or a
+        :class:`~sb3_kfac.common.distributed.Distributed`; not saved with the model
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
@@ -123,6 +127,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
         n_critic_epochs: int | None = None,
         critic_batch_size: int | None = None,
         critic_kfac_kwargs: dict[str, Any] | None = None,
+        distributed: bool | Distributed = False,
         _init_setup_model: bool = True,
     ) -> None:
         _check_batches(n_epochs, batch_size, normalize_advantage, warn=True)
@@ -139,6 +144,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
             n_critic_epochs,
             critic_batch_size,
             critic_kfac_kwargs,
+            distributed,
         )
         super().__init__(
             policy,
@@ -199,7 +205,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
             log_prob = distribution.log_prob(batch_actions(self.action_space, batch.actions))
             advantages = batch.advantages
             if self.normalize_advantage and len(advantages) > 1:
-                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                advantages = self.normalized_advantages(advantages)
             ratio = torch.exp(log_prob - batch.old_log_prob)
             policy_loss = -torch.min(
                 advantages * ratio, advantages * torch.clamp(ratio, 1 - clip_range, 1 + clip_range)
@@ -214,7 +220,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
                 value_metrics = {"value_loss": value_loss.item()}
             with torch.no_grad():
                 log_ratio = log_prob - batch.old_log_prob
-                approx_kl = torch.mean((torch.exp(log_ratio) - 1) - log_ratio).item()
+                # every rank stops at the same step: the KL of the global batch decides
+                approx_kl = self.global_mean(torch.mean((torch.exp(log_ratio) - 1) - log_ratio).item(), len(log_ratio))
             if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
                 if self.verbose >= 1:
                     print(f"Early stopping at update {self._n_updates} due to reaching max kl: {approx_kl:.2f}")

@@ -7,9 +7,20 @@ from typing import Any, TypeVar
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import LinearSchedule
+
+from sb3_kfac.common.distributed import (
+    Distributed,
+    GradientAverager,
+    SyncVecNormalize,
+    rank_seed,
+    resolve,
+    silence_other_ranks,
+    vec_normalize_sync,
+)
 
 SelfPPOSGD = TypeVar("SelfPPOSGD", bound="PPOSGD")
 
@@ -22,7 +33,16 @@ class PPOSGD(PPO):
     GAE λ = 0.95. Only the defaults differ from PPO; every keyword means what it means there. A float
     ``learning_rate`` is constant, as in SB3: the report's Humanoid run (1e-4, decayed) is
     ``learning_rate=LinearSchedule(1e-4, 0.0, 1.0)``.
+
+    One keyword is PPOSGD's own: ``distributed`` (False, True or a :class:`~sb3_kfac.common.distributed.Distributed`)
+    trains on every rank of a torch.distributed process group (:doc:`/distributed`): each minibatch's gradients
+    are averaged over the ranks before they are clipped, as DDP does, and each rank normalizes its own minibatch's
+    advantages, as SB3's PPO does in one process. ``target_kl`` is not supported there (each rank would stop at
+    its own minibatch). Not saved with the model.
     """
+
+    distributed: Distributed | None
+    _vec_normalize_sync: SyncVecNormalize | None = None
 
     def __init__(
         self,
@@ -51,8 +71,12 @@ class PPOSGD(PPO):
         verbose: int = 0,
         seed: int | None = None,
         device: torch.device | str = "auto",
+        distributed: bool | Distributed = False,
         _init_setup_model: bool = True,
     ) -> None:
+        if not isinstance(distributed, (bool, Distributed)):
+            resolve("PPOSGD", distributed)  # names the bad value
+        self.distributed = distributed  # type: ignore[assignment]  # resolved in _setup_model, as load() sets it
         super().__init__(
             policy,
             env,
@@ -81,6 +105,37 @@ class PPOSGD(PPO):
             device=device,
             _init_setup_model=_init_setup_model,
         )
+
+    def _setup_model(self) -> None:
+        self.distributed = resolve("PPOSGD", getattr(self, "distributed", False))
+        if self.distributed is not None and self.target_kl is not None:
+            raise ValueError(
+                f"PPOSGD: invalid target_kl={self.target_kl!r} with distributed training; allowed: None (each rank would "
+                "stop the update at its own minibatch, and the ranks would part)"
+            )
+        self.seed = rank_seed(self.seed, self.distributed)
+        super()._setup_model()
+        if self.distributed is not None:
+            self.distributed.broadcast_parameters(self.policy)
+            self._gradient_averager = GradientAverager(self.policy.parameters(), self.policy.optimizer, self.distributed)
+
+    def _excluded_save_params(self) -> list[str]:
+        # a process group and its hooks are this run's, not the model's: load() takes distributed= again
+        return [*super()._excluded_save_params(), "distributed", "_gradient_averager", "_vec_normalize_sync"]
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        if self._vec_normalize_sync is not None:
+            others = [] if callback is None else callback if isinstance(callback, list) else [callback]
+            # plain functions are SB3's old-style callbacks: ConvertCallback is how SB3 itself runs them
+            converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
+            callback = [self._vec_normalize_sync, *converted]
+        return super()._init_callback(callback, progress_bar)
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
+        self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
+        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
+        silence_other_ranks(self, self.distributed)
+        return total_timesteps, callback
 
     def learn(
         self: SelfPPOSGD,

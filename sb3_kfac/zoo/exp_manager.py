@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import math
 import os
+import tempfile
 from collections.abc import Callable
 from typing import Any
 from unittest import mock
@@ -17,6 +19,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
 from sb3_kfac.common.critic import CRITIC_KFAC_DEFAULTS
+from sb3_kfac.common.distributed import Distributed
 from sb3_kfac.common.kfac_update import KFAC_DEFAULTS
 from sb3_kfac.zoo.registration import ALGORITHMS, hyperparams_path
 
@@ -58,20 +61,56 @@ class KFACExperimentManager(ExperimentManager):
 
     During ``-optimize`` the sampled ``kfac_kwargs`` and ``adaptive_lr_kwargs`` are merged into the entry's
     instead of replacing them, so that a knob the sampler does not search keeps the entry's value.
+
+    Started by torchrun with more than one process (``WORLD_SIZE`` > 1), the run is data-parallel
+    (:mod:`sb3_kfac.common.distributed`): every rank trains with ``distributed=True`` and ``n_timesteps`` / world
+    size steps of its own (``-n`` is the run's total), and rank 0 alone writes the run's folder, evaluates,
+    checkpoints and saves; the other ranks' monitor files go to a temporary folder.
     """
 
     def __init__(self, args: Any, algo: str, env_id: str, *positional: Any, config: str | None = None, **kwargs: Any) -> None:
         if config is None and algo in ALGORITHMS:
             config = str(hyperparams_path(algo))
         super().__init__(args, algo, env_id, *positional, config=config, **kwargs)  # type: ignore[misc]
+        self.distributed: Distributed | None = None
+        if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+            if algo not in ALGORITHMS:
+                raise ValueError(f"distributed training (torchrun): invalid --algo {algo!r}; allowed: {sorted(ALGORITHMS)}")
+            if self.optimize_hyperparameters:
+                raise ValueError("distributed training (torchrun): -optimize is not supported; run it in one process")
+            self.distributed = Distributed()
+        self._scratch: tempfile.TemporaryDirectory | None = None
+
+    @property
+    def is_main(self) -> bool:
+        """Whether this process writes the run: the only one, or rank 0 of a distributed run."""
+        return self.distributed is None or self.distributed.is_main
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
+        processed, *rest = super()._preprocess_hyperparams(hyperparams)
+        if self.distributed is not None:
+            processed["distributed"] = self.distributed
+            self.n_timesteps = math.ceil(self.n_timesteps / self.distributed.world_size)
+        return (processed, *rest)
+
+    def save_trained_model(self, model: BaseAlgorithm) -> None:
+        if self.is_main:
+            super().save_trained_model(model)
 
     def create_log_folder(self) -> None:
         """Create the run's folder, taking the next id that is free when it is created.
 
         rl-zoo3 picks ``<env>_<id>`` at construction as the next id after those listed, and creates the folder
         later, keeping one that exists: two runs started together into one log folder would share it, and one of
-        them be lost.
+        them be lost. A distributed run's ranks other than 0 write into a temporary folder instead.
         """
+        if not self.is_main:
+            self._scratch = tempfile.TemporaryDirectory(prefix="sb3_kfac_rank_")
+            self.save_path = self._scratch.name
+            self.params_path = f"{self.save_path}/{self.env_name}"
+            self.tensorboard_log = None
+            os.makedirs(self.params_path, exist_ok=True)
+            return
         prefix = f"{self.env_name}_"
         run_id, _, uuid = os.path.basename(self.save_path)[len(prefix) :].partition("_")
         os.makedirs(self.log_path, exist_ok=True)
@@ -98,6 +137,8 @@ class KFACExperimentManager(ExperimentManager):
         return hyperparams, saved_hyperparams
 
     def create_callbacks(self) -> None:
+        if not self.is_main:  # rank 0 evaluates, checkpoints and shows progress for all
+            return
         super().create_callbacks()
         if self.save_freq > 0 and self.normalize:
             # rl-zoo3's checkpoints carry no VecNormalize statistics (rl-baselines3-zoo#278): a checkpoint resumed
