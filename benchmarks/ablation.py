@@ -446,6 +446,9 @@ def final_section(
         f"seeds counts with p = 1. NI bound: the one-sided lower bound on mean − {1 - MARGIN:g} × PPOSGD's mean",
         f"({1 + MARGIN:g} × where negative), not inferior above 0.",
         "",
+        "Between the two candidates, the defaults take the one whose mean AUC is higher on more of the three",
+        "environments (a rule written down when 2 of the second candidate's 15 runs had finished).",
+        "",
     ]
     if not any(algo == "ppokfac" for algo, _ in candidates):
         return lines + ["*(no second-stage runs yet)*", ""]
