@@ -330,3 +330,14 @@ def test_torchrun_trains_one_run_that_enjoy_plays_in_one_process(tmp_path):
     enjoy = [sys.executable, "-m", "sb3_kfac.zoo", "enjoy", "--algo", "ppokfac", "--env", "Pendulum-v1", "-f", str(logs)]
     played = subprocess.run([*enjoy, "--no-render", "-n", "300"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert played.returncode == 0 and "Mean reward" in played.stdout, played.stderr[-3000:]
+
+
+def test_every_environment_of_every_rank_gets_a_seed_of_its_own():
+    from types import SimpleNamespace
+
+    from sb3_kfac.common.distributed import rank_seed
+
+    n_envs = 4
+    seeds = [rank_seed(7, SimpleNamespace(rank=r), n_envs) + i for r in range(3) for i in range(n_envs)]  # type: ignore[arg-type, operator]
+    assert len(set(seeds)) == 3 * n_envs and seeds[0] == 7
+    assert rank_seed(None, SimpleNamespace(rank=2), n_envs) is None and rank_seed(7, None, n_envs) == 7  # type: ignore[arg-type]

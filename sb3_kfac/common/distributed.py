@@ -46,7 +46,8 @@ def init_process_group(timeout_s: float = DEFAULT_TIMEOUT_S, backend: str | None
     """Initialize torch.distributed's default process group from torchrun's environment, unless it is already.
 
     :param timeout_s: how long a collective waits for the other ranks before failing (seconds, > 0)
-    :param backend: ``"gloo"``, ``"nccl"`` (None: NCCL where CUDA is available, else gloo)
+    :param backend: torch.distributed's backend (None: ``"cpu:gloo,cuda:nccl"`` where CUDA is available, each rank on
+        the GPU of its ``LOCAL_RANK``; else ``"gloo"``)
     """
     if not (isinstance(timeout_s, (int, float)) and np.isfinite(timeout_s) and timeout_s > 0):
         raise ValueError(f"init_process_group: invalid timeout_s={timeout_s!r}; allowed: a finite number of seconds > 0")
@@ -58,7 +59,11 @@ def init_process_group(timeout_s: float = DEFAULT_TIMEOUT_S, backend: str | None
             f"distributed training needs a process group: start the script with torchrun (its environment lacks "
             f"{', '.join(missing)}), or call torch.distributed.init_process_group() before building the algorithm"
         )
-    backend = backend or ("nccl" if torch.cuda.is_available() else "gloo")
+    if torch.cuda.is_available():
+        # one GPU per process: SB3's device "auto" is then this rank's GPU
+        torch.cuda.set_device(int(os.environ["LOCAL_RANK"]))
+    # NCCL for CUDA tensors, gloo for the CPU tensors of SB3's loop (advantage moments, KL, VecNormalize)
+    backend = backend or ("cpu:gloo,cuda:nccl" if torch.cuda.is_available() else "gloo")
     dist.init_process_group(backend=backend, timeout=datetime.timedelta(seconds=timeout_s))
 
 
@@ -154,14 +159,17 @@ def resolve(algorithm: str, distributed: Any) -> Distributed | None:
     )
 
 
-def rank_seed(seed: int | None, distributed: Distributed | None) -> int | None:
-    """The seed of this rank: ``seed + rank``, so that the ranks' environments and samples differ."""
-    return seed if seed is None or distributed is None else seed + distributed.rank
+def rank_seed(seed: int | None, distributed: Distributed | None, n_envs: int) -> int | None:
+    """The seed of this rank: ``seed + rank × n_envs``; SB3 seeds environment i of a VecEnv with its seed + i, so
+    that every environment of every rank gets a seed of its own."""
+    return seed if seed is None or distributed is None else seed + distributed.rank * n_envs
 
 
 def silence_other_ranks(model: BaseAlgorithm, distributed: Distributed | None) -> None:
-    """Give the ranks other than 0 a logger that writes nothing (rank 0 logs for all)."""
+    """Give the ranks other than 0 a logger that writes nothing (rank 0 logs for all); before SB3's
+    ``_setup_learn``, which would make a TensorBoard folder on every rank."""
     if distributed is not None and not distributed.is_main:
+        model.tensorboard_log = None
         model.set_logger(configure(folder=None, format_strings=[]))
 
 
@@ -191,9 +199,8 @@ class SyncVecNormalize(BaseCallback):
         watched = []
         if env.norm_obs:
             watched += list(env.obs_rms.values()) if isinstance(env.obs_rms, dict) else [env.obs_rms]
-        if env.norm_reward:
-            watched.append(env.ret_rms)
-        return watched
+        # VecNormalize updates the returns' statistics in training whether or not it normalizes the rewards
+        return [*watched, env.ret_rms]
 
     def _snapshot(self) -> list[tuple[np.ndarray, np.ndarray, float]]:
         return [(rms.mean.copy(), rms.var.copy(), float(rms.count)) for rms in self._statistics()]
@@ -202,7 +209,11 @@ class SyncVecNormalize(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        for rms, (mean0, var0, count0) in zip(self._statistics(), self._start):
+        watched = self._statistics()
+        if len(watched) != len(self._start):  # VecNormalize's training switched on or off (on every rank alike)
+            self._start = self._snapshot()
+            return
+        for rms, (mean0, var0, count0) in zip(watched, self._start):
             n = float(rms.count) - count0
             if n > 0:
                 batch_mean = mean0 + (rms.mean - mean0) * float(rms.count) / n

@@ -338,7 +338,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         _check(algorithm, "ent_coef", ent_coef, _finite(ent_coef), "a finite float")
         _check(algorithm, "vf_coef", vf_coef, _finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
         self.distributed = resolve(algorithm, getattr(self, "distributed", False))
-        self.seed = rank_seed(self.seed, self.distributed)
+        self.seed = rank_seed(self.seed, self.distributed, self.n_envs)
         super()._setup_model()
         if self.distributed is not None:
             self.distributed.broadcast_parameters(self.policy)
@@ -585,8 +585,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
-        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
         silence_other_ranks(self, self.distributed)
+        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
         return total_timesteps, callback
 
     @property

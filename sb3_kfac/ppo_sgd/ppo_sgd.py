@@ -113,7 +113,7 @@ class PPOSGD(PPO):
                 f"PPOSGD: invalid target_kl={self.target_kl!r} with distributed training; allowed: None (each rank would "
                 "stop the update at its own minibatch, and the ranks would part)"
             )
-        self.seed = rank_seed(self.seed, self.distributed)
+        self.seed = rank_seed(self.seed, self.distributed, self.n_envs)
         super()._setup_model()
         if self.distributed is not None:
             self.distributed.broadcast_parameters(self.policy)
@@ -133,8 +133,8 @@ class PPOSGD(PPO):
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
         self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
-        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
         silence_other_ranks(self, self.distributed)
+        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
         return total_timesteps, callback
 
     def learn(
