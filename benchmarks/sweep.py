@@ -18,7 +18,7 @@ Every run writes its learning curve as it goes, one row per iteration, to
   measures the same thing around ``train()``, outside ``train_time``;
 - ``trust_scale``: the last K-FAC step's trust-region scale ν (1: the KL clip did not bind; K-FAC runs only).
 - ``policy_std``: the mean standard deviation of a Gaussian policy, exp(``log_std``) (empty for other policies;
-  runs before sb3_kfac 0.3.0's second stage lack the column).
+  runs committed before the column existed lack it).
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An

@@ -70,7 +70,9 @@ class GaussianPolicyKL(BaseCallback):
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
-@pytest.mark.parametrize("delta", [1e-9, 0.002, 10.0], ids=["always-above", "report", "always-below"])
+# "always-below": far above any KL, since at the η this reaches (0.23) an update's KL can exceed 10 (PPOKFAC's
+# log_std by its exact block: 17 at the fifth update), which a δ of 10 would keep η for
+@pytest.mark.parametrize("delta", [1e-9, 0.002, 1e6], ids=["always-above", "report", "always-below"])
 def test_learning_rate_follows_the_measured_kl(algo, delta):
     model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1, adaptive_lr_kwargs=dict(delta=delta))
     check = GaussianPolicyKL(delta)
@@ -79,7 +81,7 @@ def test_learning_rate_follows_the_measured_kl(algo, delta):
     lr = model.policy.optimizer.param_groups[0]["lr"]
     if delta == 1e-9:  # the first updates are above the band (later ones, at a small η, may fall below it)
         assert lr < 0.03 / 1.5**2
-    if delta == 10.0:
+    if delta == 1e6:
         assert lr == pytest.approx(0.03 * 1.5**5)
 
 

@@ -3,9 +3,11 @@
 Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget:
 
     CartPole-v1          PPOKFAC 40960 steps: 226, 329, 305   ACKTR 40960: 325, 330, 336   PPOSGD 20480: 171, 173, 176
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 335, 313, 356   ACKTR 40960: 267, 260, 235   PPOSGD 20480: 131, 149, 113
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 358, 358, 335   ACKTR 40960: 267, 260, 235   PPOSGD 20480: 131, 149, 113
 
-(PPOSGD's returns at 21504 steps, the nearest measured point to its budget; with sb3_kfac 0.2.0's defaults, now
+(PPOSGD's returns at 21504 steps, the nearest measured point to its budget. PPOKFAC's InvertedPendulum-v5 with
+log_std stepped by its damping, sb3_kfac 0.3.0's default: 335, 313, 356; ACKTR's with log_std by its exact block:
+146, 112, 197. With sb3_kfac 0.2.0's defaults, now
 report_settings(): PPOKFAC 143, 245, 217 and 243, 223, 223, ACKTR 205, 162, 175 and 132, 139, 143.) Random play
 scores about 22 and 8. A seed's return moves with float rounding (a torch thread count, a change of memory
 layout: ACKTR's seed 0 on InvertedPendulum-v5 has given 267 and 209), so the K-FAC thresholds sit at about 0.75
@@ -52,7 +54,7 @@ def _identity_env(kind: str) -> gym.Env:
         (ACKTR, "discrete", 3000, {}, 90),
         (PPOKFAC, "discrete", 3000, report_settings(), 90),  # the settings the report's sweeps run
         (ACKTR, "discrete", 3000, report_settings(), 90),
-        (PPOKFAC, "box", 3000, dict(n_steps=256), 90),
+        (PPOKFAC, "box", 3000, dict(n_steps=256), 60),
         (ACKTR, "box", 3500, dict(n_steps=256), 65),
     ],
 )
@@ -61,7 +63,8 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
 
     Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100, at
     the defaults and with report_settings() (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per
-    update: PPOKFAC 100, 100, 95.9 (72–85 with report_settings(), 100 with log_std's damping-only step alone);
+    update: PPOKFAC 80.8, 80.6, 86.5 (log_std by its exact block, the default since the ablation's second stage;
+    100, 100, 95.9 with log_std stepped by its damping, ACKTR's default; 72–85 with report_settings());
     ACKTR 100, 67.3, 79.7 (61.8–100 with report_settings(); 91.2, 93.2, 91.2 with the critic fitted by Adam).
     SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
     """

@@ -15,7 +15,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from torch import Tensor
 
 from sb3_kfac.common.distributed import Distributed
-from sb3_kfac.common.kfac_update import KFACAlgorithm, TrainingLoss, batch_actions
+from sb3_kfac.common.kfac_update import PPOKFAC_KFAC_DEFAULTS, KFACAlgorithm, TrainingLoss, batch_actions
 
 SelfPPOKFAC = TypeVar("SelfPPOKFAC", bound="PPOKFAC")
 
@@ -24,7 +24,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
     """PPO's clipped surrogate objective optimized by K-FAC, with the report's KL-adaptive learning rate.
 
     Every keyword of SB3's :class:`~stable_baselines3.PPO` is accepted with its meaning; the defaults are the
-    report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03, δ = 0.002).
+    report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03) except where the
+    ablation chose otherwise (δ = 0.01, the critic fitted apart, ``log_std`` by its exact block; the report's are
+    :func:`~sb3_kfac.report_settings`).
     Each K-FAC step records the true Fisher from actions sampled from the current policy plus the critic's
     Gauss-Newton term (``vf_fisher_coef``), then preconditions the gradient of PPO's loss.
 
@@ -65,8 +67,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
         report's is 0.002, see :func:`~sb3_kfac.report_settings`), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``:
         defaults momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
-        max_dense_dim 1024, dampening 0, free_curvature "damping" (log_std stepped by its gradient over the damping,
-        as the report's code does), weight_decay_mode "gradient"
+        max_dense_dim 1024, dampening 0, free_curvature "exact" (log_std preconditioned by its exact Fisher block;
+        "damping": by the damping alone, as the report's code does and ACKTR's default), weight_decay_mode "gradient"
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
@@ -85,6 +87,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
+    kfac_defaults: ClassVar[dict[str, Any]] = PPOKFAC_KFAC_DEFAULTS
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,
         "CnnPolicy": ActorCriticCnnPolicy,
