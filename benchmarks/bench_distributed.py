@@ -60,7 +60,9 @@ def run(algo: str, world: int, timesteps: int) -> dict:
         script = [str(Path(__file__).resolve()), "--worker", algo, "--timesteps", str(timesteps), "--out", out]
         launcher = [sys.executable] if world == 1 else [sys.executable, "-m", "torch.distributed.run", "--standalone"]
         launcher += [] if world == 1 else [f"--nproc_per_node={world}"]
-        subprocess.run([*launcher, *script], check=True, capture_output=True)
+        done = subprocess.run([*launcher, *script], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise SystemExit(f"{algo} on {world} rank(s) failed ({done.returncode}):\n{done.stderr[-4000:]}")
         return json.loads(Path(out).read_text())
 
 

@@ -1,3 +1,5 @@
+import fcntl
+
 import pytest
 import torch
 
@@ -9,6 +11,15 @@ def float64():
     torch.set_default_dtype(torch.float64)
     yield
     torch.set_default_dtype(previous)
+
+
+@pytest.fixture
+def torchrun_lock(tmp_path_factory):
+    """One torchrun launch at a time across pytest-xdist workers: ``--standalone`` finds its ports by binding and
+    releasing them, so two launched at once can be handed the same one."""
+    with open(tmp_path_factory.getbasetemp().parent / "torchrun.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 # two pytest-xdist workers on two cores: one torch thread each, not two fighting over a core

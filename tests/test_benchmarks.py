@@ -405,9 +405,10 @@ def test_the_report_s_sweep_runs_ppokfac_and_acktr_with_the_report_s_settings():
     assert delta and all(r.overrides == {**report_settings(), "adaptive_lr_kwargs": {"delta": 0.01}} for r in delta)
 
 
-def test_the_distributed_benchmark_counts_every_rank_s_steps():
+def test_the_distributed_benchmark_counts_every_rank_s_steps(torchrun_lock):
     command = [sys.executable, str(BENCHMARKS / "bench_distributed.py"), "--timesteps", "2048", "--algos", "ppokfac"]
-    out = subprocess.run(command, capture_output=True, text=True, check=True, timeout=300).stdout
-    rows = [line.split("|")[1:-1] for line in out.splitlines() if line.startswith("| ppokfac")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-4000:]
+    rows = [line.split("|")[1:-1] for line in done.stdout.splitlines() if line.startswith("| ppokfac")]
     assert [int(r[1]) for r in rows] == [1, 2]
     assert float(rows[0][3]) == 1.0 and all(float(r[2]) > 0 and float(r[4]) > 0 for r in rows)

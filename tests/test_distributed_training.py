@@ -310,7 +310,7 @@ def test_invalid_distributed_names_the_allowed_values(cls):
         cls("MlpPolicy", "Pendulum-v1", distributed="yes")
 
 
-def test_torchrun_trains_one_run_that_enjoy_plays_in_one_process(tmp_path):
+def test_torchrun_trains_one_run_that_enjoy_plays_in_one_process(tmp_path, torchrun_lock):
     """``torchrun -m sb3_kfac.zoo train`` on 2 ranks: rank 0 writes the one run folder, ``-n`` is the total."""
     import subprocess
     import sys

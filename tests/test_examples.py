@@ -64,7 +64,7 @@ def test_zoo_command_lines(tmp_path):
     assert list((tmp_path / "runs" / "Hopper-v5").glob("PPOKFAC_1/events.out.tfevents*"))
 
 
-def test_distributed_script_under_torchrun(tmp_path):
+def test_distributed_script_under_torchrun(tmp_path, torchrun_lock):
     command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2"]
     out = _run([*command, str(EXAMPLES / "distributed_hopper.py"), "--timesteps", "2048"], tmp_path)
     assert "ppokfac trained 2048 steps on each of 2 ranks" in out
