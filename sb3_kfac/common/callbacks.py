@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 
 logger = logging.getLogger(__name__)
 
@@ -91,6 +92,15 @@ class KLAdaptiveLR(BaseCallback):
             group["lr"] = new_lr
         if self.verbose >= 1 and new_lr != lr:
             print(f"KLAdaptiveLR: KL {kl:.5f} (delta {self.delta}): learning rate {lr:.5g} -> {new_lr:.5g}")
+
+
+def callbacks_first(ours: Sequence[BaseCallback], callback: Any) -> Any:
+    """``callback`` (as ``learn()`` takes it) with ``ours`` run before it; plain functions become
+    ``ConvertCallback``, as SB3 itself runs its old-style callbacks."""
+    if not ours:
+        return callback
+    others = [] if callback is None else callback if isinstance(callback, list) else [callback]
+    return [*ours, *(c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others)]
 
 
 def _check(name: str, value: float, ok: bool, allowed: str) -> None:

@@ -165,12 +165,18 @@ def rank_seed(seed: int | None, distributed: Distributed | None, n_envs: int) ->
     return seed if seed is None or distributed is None else seed + distributed.rank * n_envs
 
 
-def silence_other_ranks(model: BaseAlgorithm, distributed: Distributed | None) -> None:
-    """Give the ranks other than 0 a logger that writes nothing (rank 0 logs for all); before SB3's
-    ``_setup_learn``, which would make a TensorBoard folder on every rank."""
-    if distributed is not None and not distributed.is_main:
+def prepare_learn(model: BaseAlgorithm, distributed: Distributed | None) -> SyncVecNormalize | None:
+    """What ``learn()`` needs on the ranks, before SB3's ``_setup_learn`` (which resets the environment and would
+    make a TensorBoard folder on every rank): ranks other than 0 get a logger that writes nothing (rank 0 logs for
+    all); the callback that merges ``model``'s VecNormalize statistics, built before the reset (None: nothing to
+    merge)."""
+    if distributed is None:
+        return None
+    if not distributed.is_main:
         model.tensorboard_log = None
         model.set_logger(configure(folder=None, format_strings=[]))
+    venv = model.get_vec_normalize_env()
+    return None if venv is None else SyncVecNormalize(distributed, venv)
 
 
 class SyncVecNormalize(BaseCallback):
@@ -235,13 +241,6 @@ class SyncVecNormalize(BaseCallback):
                 count = total
             rms.mean, rms.var, rms.count = mean, m2 / count, count
         self._start = self._snapshot()
-
-
-def vec_normalize_sync(model: BaseAlgorithm, distributed: Distributed | None) -> SyncVecNormalize | None:
-    """The callback that merges ``model``'s VecNormalize statistics over the ranks (None: nothing to merge); to
-    build before ``learn()`` resets the environment."""
-    venv = model.get_vec_normalize_env()
-    return None if distributed is None or venv is None else SyncVecNormalize(distributed, venv)
 
 
 class GradientAverager:

@@ -37,7 +37,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.distributions import Distribution, kl_divergence, sum_independent_dims
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -46,7 +46,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, explained_variance
 from torch import Tensor
 
-from sb3_kfac.common.callbacks import KLAdaptiveLR, VecNormalizeGuard
+from sb3_kfac.common.callbacks import KLAdaptiveLR, VecNormalizeGuard, callbacks_first
 from sb3_kfac.common.critic import (
     CRITIC_FIT_DEFAULTS,
     CRITIC_FITS,
@@ -59,10 +59,9 @@ from sb3_kfac.common.critic import (
 from sb3_kfac.common.distributed import (
     Distributed,
     SyncVecNormalize,
+    prepare_learn,
     rank_seed,
     resolve,
-    silence_other_ranks,
-    vec_normalize_sync,
 )
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
 from sb3_kfac.kfac import KFACOptimizer
@@ -583,18 +582,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             ours.append(self._vec_normalize_sync)
         if self.adaptive_lr and not _contains(callback, KLAdaptiveLR):
             ours.append(KLAdaptiveLR(**self.adaptive_lr_kwargs))
-        if ours:
-            others = [] if callback is None else callback if isinstance(callback, list) else [callback]
-            # plain functions are SB3's old-style callbacks: ConvertCallback is how SB3 itself runs them
-            converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
-            callback = [*ours, *converted]
-        return super()._init_callback(callback, progress_bar)
+        return super()._init_callback(callbacks_first(ours, callback), progress_bar)
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
-        self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
-        silence_other_ranks(self, self.distributed)
-        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
-        return total_timesteps, callback
+        self._vec_normalize_sync = prepare_learn(self, self.distributed)
+        return super()._setup_learn(*args, **kwargs)
 
     @property
     def kfac_optimizer(self) -> KFACOptimizer:

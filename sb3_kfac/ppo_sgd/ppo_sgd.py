@@ -7,19 +7,19 @@ from typing import Any, TypeVar
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import LinearSchedule
 
+from sb3_kfac.common.callbacks import callbacks_first
 from sb3_kfac.common.distributed import (
     Distributed,
     GradientAverager,
     SyncVecNormalize,
+    prepare_learn,
     rank_seed,
     resolve,
-    silence_other_ranks,
-    vec_normalize_sync,
 )
 
 SelfPPOSGD = TypeVar("SelfPPOSGD", bound="PPOSGD")
@@ -124,18 +124,12 @@ class PPOSGD(PPO):
         return [*super()._excluded_save_params(), "distributed", "_gradient_averager", "_vec_normalize_sync"]
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        if self._vec_normalize_sync is not None:
-            others = [] if callback is None else callback if isinstance(callback, list) else [callback]
-            # plain functions are SB3's old-style callbacks: ConvertCallback is how SB3 itself runs them
-            converted = [c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others]
-            callback = [self._vec_normalize_sync, *converted]
-        return super()._init_callback(callback, progress_bar)
+        ours = [] if self._vec_normalize_sync is None else [self._vec_normalize_sync]
+        return super()._init_callback(callbacks_first(ours, callback), progress_bar)
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> tuple[int, BaseCallback]:
-        self._vec_normalize_sync = vec_normalize_sync(self, self.distributed)  # before the environment's reset
-        silence_other_ranks(self, self.distributed)
-        total_timesteps, callback = super()._setup_learn(*args, **kwargs)
-        return total_timesteps, callback
+        self._vec_normalize_sync = prepare_learn(self, self.distributed)
+        return super()._setup_learn(*args, **kwargs)
 
     def learn(
         self: SelfPPOSGD,
