@@ -51,6 +51,7 @@ def worker(algo: str, timesteps: int, out: str) -> None:
         result = {"world": world, "steps": model.num_timesteps * world, "wall": wall}
         Path(out).write_text(json.dumps({**result, "train_per_update": spent[0] / iterations}))
     if model.distributed is not None:
+        torch.distributed.barrier()  # no rank tears gloo down while another still talks to it
         torch.distributed.destroy_process_group()
 
 

@@ -40,6 +40,7 @@ def main() -> None:
         env.save(f"{save_path}_vecnormalize.pkl")
         ranks = model.distributed.world_size
         print(f"{args.algo} trained {model.num_timesteps} steps on each of {ranks} ranks; saved {save_path}")
+    torch.distributed.barrier()  # no rank tears gloo down while another still talks to it
     torch.distributed.destroy_process_group()
 
 
