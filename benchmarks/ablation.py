@@ -28,6 +28,7 @@ import argparse
 import csv
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,6 +58,9 @@ MARGIN = 0.10
 # the TD3 paper's Table 1 (Fujimoto et al. 2018): ACKTR's maximum average return over 1M steps, openai/baselines'
 # code on the v1 environments
 PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePendulum-v5": 9082.0}
+# the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
+THIRD_ROUND_GROUP = "screen_over_0_4"
+DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 
 
 @dataclass
@@ -81,6 +85,8 @@ class Runs:
             return "PPOKFAC 0.2.0 defaults"
         if (self.algo, self.variant) == PPOSGD:
             return "PPOSGD"
+        if (self.algo, self.variant) == DEFAULTS_0_4:
+            return f"PPOKFAC 0.4.0 defaults ({self.variant})"
         return self.variant if self.algo == "ppokfac" else f"{self.algo} {self.variant}"
 
 
@@ -215,13 +221,13 @@ def fmt(value: float) -> str:
     return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
 
 
-def plot(env: str, settings: list[Runs], budget: int, path: Path) -> None:
+def plot(env: str, settings: list[Runs], budget: int, path: Path, baseline: tuple[str, str] = DEFAULTS) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     points = grid(budget)
     for runs in settings:
         ys = np.array([np.interp(points, *curve) for curve in runs.curves])
         style = dict(color="black", lw=2) if (runs.algo, runs.variant) == PPOSGD else {}
-        style = dict(color="grey", lw=2, ls="--") if (runs.algo, runs.variant) == DEFAULTS else style
+        style = dict(color="grey", lw=2, ls="--") if (runs.algo, runs.variant) == baseline else style
         ax.plot(points, ys.mean(0), label=f"{runs.label} ({runs.n})", **style)
     ax.set_title(f"{env}: mean over seeds")
     ax.set_xlabel("timesteps")
@@ -235,14 +241,21 @@ def plot(env: str, settings: list[Runs], budget: int, path: Path) -> None:
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:
-    """The variants of the ablation's screen: the family of comparisons (runs of other sweeps stay out of it)."""
+    """The variants of the ablation's screen: the family of comparisons (runs of other sweeps, and the third
+    round's, which asks another question, stay out of it)."""
     groups = yaml.safe_load(sweep_file.read_text())["groups"]
     return {
         variant
-        for group in groups.values()
-        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET
+        for name, group in groups.items()
+        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET and name != THIRD_ROUND_GROUP
         for variant in group.get("variants", {})
     }
+
+
+def third_round_variants(sweep_file: Path) -> set[str]:
+    """The variants of the third round: changes over 0.4.0's defaults."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return set(groups.get(THIRD_ROUND_GROUP, {}).get("variants", {}))
 
 
 def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
@@ -257,11 +270,27 @@ def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
     }
 
 
+def relative_change(variant: float, baseline: float, pposgd: float) -> float:
+    """The change from the baseline in units of PPOSGD's level: (variant − baseline) / |PPOSGD's|."""
+    return (variant - baseline) / abs(pposgd) if pposgd else math.nan
+
+
+def _short(value: float) -> str:
+    return f"{value:.2f}".rstrip("0").rstrip(".")
+
+
 def screen_rows(
-    settings: dict[tuple[str, str, str], Runs], env: str, budget: int, variants: set[str]
+    settings: dict[tuple[str, str, str], Runs],
+    env: str,
+    budget: int,
+    variants: set[str],
+    baseline: tuple[str, str] = DEFAULTS,
+    score: tuple[str, Callable[[float, float, float], float]] = ("gap closed (AUC)", gap_closed),
 ) -> tuple[list[Runs], list[str]]:
-    """The table of one environment: PPOSGD, the defaults, then each of ``variants`` with enough seeds."""
-    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*DEFAULTS, env))
+    """The table of one environment: PPOSGD, the ``baseline``, then each of ``variants`` with enough seeds, each
+    variant tested against the baseline; the last column is ``score`` (its name, and its value from the AUC
+    means of the variant, the baseline and PPOSGD)."""
+    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*baseline, env))
     if reference is None or defaults is None or reference.n < MIN_SEEDS or defaults.n < MIN_SEEDS:
         return [], []
     chosen = sorted(
@@ -271,8 +300,9 @@ def screen_rows(
     chosen = [s for s in chosen if s.n >= MIN_SEEDS]
     tests = {m: [welch(per_seed(v, budget, m), per_seed(defaults, budget, m)) for v in chosen] for m in MEASURES}
     adjusted = {m: holm([t[3] for t in tests[m]]) if tests[m] else [] for m in MEASURES}
-    header = "| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs defaults [95% CI], Holm p | ΔR@T, Holm p |"
-    lines = [header + " gap closed (AUC) |", "|---|---|---|---|---|---|---|---|"]
+    name = "defaults" if baseline == DEFAULTS else "0.4.0 defaults"
+    header = f"| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs {name} [95% CI], Holm p | ΔR@T, Holm p |"
+    lines = [header + f" {score[0]} |", "|---|---|---|---|---|---|---|---|"]
     ref_auc, def_auc = per_seed(reference, budget, "auc").mean(), per_seed(defaults, budget, "auc").mean()
     for i, runs in enumerate([reference, defaults, *chosen]):
         auc = per_seed(runs, budget, "auc")
@@ -285,14 +315,14 @@ def screen_rows(
             fmt(per_seed(runs, budget, "end").mean()),
         ]
         if i < 2:
-            cells += ["", "", "1" if i == 0 else "0"]
+            cells += ["", "", _short(score[1](auc.mean(), def_auc, ref_auc))]
         else:
             d, lo, hi, _ = tests["auc"][i - 2]
             d_end, lo_end, hi_end, _ = tests["end"][i - 2]
             cells += [
                 f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {adjusted['auc'][i - 2]:.2f}",
                 f"{fmt(d_end)} [{fmt(lo_end)}, {fmt(hi_end)}], {adjusted['end'][i - 2]:.2f}",
-                f"{gap_closed(auc.mean(), def_auc, ref_auc):.2f}",
+                f"{score[1](auc.mean(), def_auc, ref_auc):.2f}",
             ]
         lines.append("| " + " | ".join(cells) + " |")
     return [reference, defaults, *chosen], lines + [""]
@@ -480,6 +510,60 @@ def final_section(
     return lines + acktr_rows(settings, candidates, budget)
 
 
+def third_round_section(
+    settings: dict[tuple[str, str, str], Runs], budget: int, variants: set[str], figures: Path
+) -> list[str]:
+    """The third round: each change over 0.4.0's defaults against them at ``budget`` steps, and the rule's outcome."""
+    lines = [
+        f"## The third round: changes over 0.4.0's defaults, {_k(budget)} steps × 3 seeds",
+        "",
+        "0.4.0's defaults (`kfac_critic_5+delta_0.01`, the second stage's choice) start slowly on Reacher (R@250k",
+        "−10.4 against PPOSGD's −5.3; its return is mostly the control cost, and the policy's std falls more slowly",
+        "than under PPOSGD) and trail PPOSGD on Hopper (R@250k 1506 against 1892). Each update's KL is held near δ",
+        "(the trust region's ν is 1 in 99% of updates), about 0.01, where PPOSGD's runs at 0.012–0.026 up to",
+        "250k steps on Reacher. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_over_0_4`): δ 0.02",
+        "with the trust region `kl_clip` scaled with it, and 4 epochs instead of 2 at δ 0.01.",
+        "",
+        f"Each is tested against the first {_k(budget)} steps of 0.4.0's 1M-step runs (every seed they have), as the",
+        "screen tests against the 0.2.0 defaults: Welch's interval, Holm's correction over this round's variants",
+        "per environment and measure, a family of its own. **The rule** (fixed before the round's runs): the",
+        "change with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step,",
+        "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
+        "",
+    ]
+    ranking: dict[str, dict[str, float]] = {}
+    for env in ENVS:
+        rows, table = screen_rows(settings, env, budget, variants, DEFAULTS_0_4, ("ΔAUC / PPOSGD's", relative_change))
+        lines += [f"### {env}", ""]
+        if not rows:
+            lines += ["*(0.4.0's defaults or PPOSGD have fewer than 3 seeds here)*", ""]
+            continue
+        lines += table
+        name = f"third_{env.split('-')[0].lower()}.png"
+        plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
+        lines += [f"![{env}, the third round](ablation/{name})", ""]
+        ref_auc, base_auc = (per_seed(r, budget, "auc").mean() for r in rows[:2])
+        for runs in rows[2:]:
+            ranking.setdefault(runs.variant, {})[env] = relative_change(
+                per_seed(runs, budget, "auc").mean(), base_auc, ref_auc
+            )
+    complete = {v: float(np.mean(list(g.values()))) for v, g in ranking.items() if len(g) == len(ENVS)}
+    lines += ["### The third round's outcome", ""]
+    if not complete or len(complete) < len(variants):
+        waiting = sorted(variants - set(complete))
+        return lines + [f"*(waiting for 3 seeds on every environment: {', '.join(waiting)})*", ""]
+    lines += ["| variant | " + " | ".join(ENVS) + " | mean |", "|---|" + "---|" * (len(ENVS) + 1)]
+    for variant, mean in sorted(complete.items(), key=lambda item: -item[1]):
+        lines.append(f"| {variant} | " + " | ".join(f"{ranking[variant][e]:.2f}" for e in ENVS) + f" | {mean:.2f} |")
+    best = max(complete, key=lambda v: complete[v])
+    outcome = (
+        f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage."
+        if complete[best] > 0
+        else "By the rule, no change goes on: none is ahead of 0.4.0's defaults in the mean."
+    )
+    return lines + ["", outcome, ""]
+
+
 def write_page(
     settings: dict[tuple[str, str, str], Runs],
     budget: int,
@@ -487,6 +571,7 @@ def write_page(
     variants: set[str],
     final: dict[tuple[str, str, str], Runs] | None = None,
     candidates: set[tuple[str, str]] = frozenset(),  # type: ignore[assignment]
+    third_round: set[str] = frozenset(),  # type: ignore[assignment]
 ) -> None:
     figures = out.parent / "ablation"
     n_runs = sum(s.n for s in settings.values() if s.env in ENVS and s.variant in variants)
@@ -584,6 +669,8 @@ def write_page(
     lines.append("")
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
+    if third_round:
+        lines += third_round_section(settings, budget, third_round, figures)
     lines += [
         "## How to replicate",
         "",
@@ -607,7 +694,15 @@ def main() -> None:
     args = parser.parse_args()
     settings = load(args.results, args.budget)
     final = load(args.results, FINAL_BUDGET)
-    write_page(settings, args.budget, args.out, ablation_variants(args.sweep), final, final_settings(args.sweep))
+    write_page(
+        settings,
+        args.budget,
+        args.out,
+        ablation_variants(args.sweep),
+        final,
+        final_settings(args.sweep),
+        third_round_variants(args.sweep),
+    )
     print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
 
 

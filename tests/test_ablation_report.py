@@ -152,3 +152,42 @@ def test_a_seed_without_a_run_of_the_budget_s_length_counts_with_a_longer_one(tm
     runs = ablation.load(results, 500_000)[("ppokfac", "v", "Hopper-v5")]
     assert runs.seeds == [0, 1] and runs.lengths == [500_000, 1_000_000]
     assert ablation.per_seed(runs, 500_000, "end") == pytest.approx([1000, 1000], rel=1e-2)
+
+
+def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its_rule(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    baseline = ablation.DEFAULTS_0_4[1]
+    for env in ablation.ENVS:
+        for seed in range(3):
+            jitter = seed - 1
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)  # AUC 510 at 500k
+            write_run(results, "ppokfac", baseline, env, seed, 1_000_000, 1000 + jitter)  # AUC 255
+            write_run(results, "ppokfac", "better", env, seed, 500_000, 1000 + jitter)  # AUC 510: +255
+            write_run(results, "ppokfac", "worse", env, seed, 500_000, 250 + jitter)  # AUC 127.5: −127.5
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text(
+        f"groups:\n  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
+        "      worse: {}\n"
+    )
+    assert ablation.ablation_variants(sweep_file) == set()  # its own family, not the screen's
+    assert ablation.third_round_variants(sweep_file) == {"better", "worse"}
+    out = tmp_path / "ablation.md"
+    settings = ablation.load(results, 500_000)
+    ablation.write_page(settings, 500_000, out, set(), third_round=ablation.third_round_variants(sweep_file))
+    third = out.read_text().split("## The third round", 1)[1]
+    # ΔAUC / |PPOSGD's AUC|: 255 / 510 and −127.5 / 510, the mean over the environments beside them
+    outcome = third.split("### The third round's outcome")[1]
+    assert outcome.index("| better | 0.50 | 0.50 | 0.50 | 0.50 |") < outcome.index("| worse | -0.25 | -0.25 | -0.25 | -0.25 |")
+    assert "**better** goes on" in outcome
+    assert "| PPOKFAC 0.4.0 defaults (" in third and (tmp_path / "ablation" / "third_hopper.png").is_file()
+    # nothing ahead: none goes on
+    for env in ablation.ENVS:
+        for seed in range(3):
+            for suffix in (".json", ".csv"):
+                (results / f"ppokfac__{env}__better__500k__s{seed}{suffix}").unlink()
+    sweep_file.write_text(
+        f"groups:\n  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      worse: {{}}\n"
+    )
+    ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), third_round={"worse"})
+    assert "no change goes on" in out.read_text()

@@ -141,6 +141,31 @@ groups:
     seeds: [3, 4]
     n_timesteps: 1000000
     variants: *candidate_exact
+  # The third round: changes over 0.4.0's defaults (the second stage's `kfac_critic_5+delta_0.01`), for Reacher's
+  # slow start (R@250k -10.4 against PPOSGD's -5.3: its return is mostly the control cost, and the std falls
+  # more slowly than PPOSGD's) and Hopper's gap (R@250k 1506 against 1892). Each update's KL is held near δ
+  # (the trust region's ν is 1 in 99% of updates), about 0.01, while PPOSGD's runs at 0.012-0.026 up to 250k
+  # steps on Reacher: a larger δ with the trust region scaled with it, and more epochs at the same δ. Compared
+  # with the first 500k steps of the 0.4.0 candidate's runs (docs/ablation.md, "The third round").
+  screen_over_0_4:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.02:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {kl_clip: 0.02}
+      kfac_critic_5+delta_0.01+epochs_4:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        n_epochs: 4
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
