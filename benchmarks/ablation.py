@@ -25,11 +25,8 @@ stage makes.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -38,6 +35,8 @@ import yaml
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from curves import GRID_STEP, MEASURES, Runs, at, grid, load, max_average, per_seed, train_time  # noqa: E402
+from judging import ALPHA, gap_closed, holm, not_inferior, relative_change, verdict, welch  # noqa: E402
 from scipy import stats  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,11 +44,9 @@ RESULTS = ROOT / "benchmarks" / "results" / "runs"
 SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
 DOCS = ROOT / "docs"
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
-GRID_STEP = 10_000
 MIN_SEEDS = 3
 DEFAULTS = ("ppokfac", "default")
 PPOSGD = ("pposgd", "default")
-ALPHA = 0.05
 FINAL_BUDGET = 1_000_000
 FINAL_SEEDS = 5
 FINAL_CHECKPOINTS = (250_000, 500_000, 1_000_000)
@@ -63,158 +60,18 @@ THIRD_ROUND_GROUP = "screen_over_0_4"
 DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 
 
-@dataclass
-class Runs:
-    """The finished seeds of one algorithm and variant on one environment, as curves."""
-
-    algo: str
-    variant: str
-    env: str
-    seeds: list[int] = field(default_factory=list)
-    lengths: list[int] = field(default_factory=list)
-    curves: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, mean_return)
-    train_times: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, seconds in train())
-
-    @property
-    def n(self) -> int:
-        return len(self.seeds)
-
-    @property
-    def label(self) -> str:
-        if (self.algo, self.variant) == DEFAULTS:
-            return "PPOKFAC 0.2.0 defaults"
-        if (self.algo, self.variant) == PPOSGD:
-            return "PPOSGD"
-        if (self.algo, self.variant) == DEFAULTS_0_4:
-            return f"PPOKFAC 0.4.0 defaults ({self.variant})"
-        return self.variant if self.algo == "ppokfac" else f"{self.algo} {self.variant}"
-
-
-def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
-    """Every finished run at least ``budget`` steps long, one per seed: the run of exactly that length where a seed has one,
-    else its shortest longer run (read up to ``budget``)."""
-    found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
-    for summary_path in sorted(results.glob("*.json")):
-        summary = json.loads(summary_path.read_text())
-        if summary["n_timesteps"] < budget:
-            continue
-        with open(summary_path.with_suffix(".csv")) as file:
-            rows = list(csv.DictReader(file))
-        scored = [r for r in rows if r["mean_return"]]
-        curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
-        timed = [r for r in rows if r.get("train_time")]
-        times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
-        key = (summary["algo"], summary["variant"], summary["env"])
-        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times))
-    settings = {}
-    for key, runs in found.items():
-        by_seed: dict[int, tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {}
-        for run in sorted(runs, key=lambda r: -r[0]):  # shortest last: it wins
-            by_seed[run[1]] = run
-        chosen = [by_seed[seed] for seed in sorted(by_seed)]
-        settings[key] = Runs(
-            *key, [r[1] for r in chosen], [r[0] for r in chosen], [r[2] for r in chosen], [r[3] for r in chosen]
-        )
-    return settings
-
-
-# ------------------------------------------------------------------------------------------------------ measures
-
-
-def grid(budget: int) -> np.ndarray:
-    return np.arange(GRID_STEP, budget + 1, GRID_STEP, dtype=float)
-
-
-def measures(curve: tuple[np.ndarray, np.ndarray], budget: int) -> dict[str, float]:
-    """AUC (mean of the curve on the grid up to the budget), and the curve at half the budget and at the budget.
-
-    Before a run's first finished episodes its curve takes its first value; between rows it is interpolated.
-    """
-    timesteps, returns = curve
-    values = np.interp(grid(budget), timesteps, returns)
-    return {
-        "auc": float(values.mean()),
-        "half": float(np.interp(budget / 2, timesteps, returns)),
-        "end": float(np.interp(budget, timesteps, returns)),
-    }
-
-
-MEASURES = {"auc": "AUC", "half": "R@T/2", "end": "R@T"}
-
-
-def at(runs: Runs, step: int) -> np.ndarray:
-    """Each seed's curve at ``step``."""
-    return np.array([float(np.interp(step, *curve)) for curve in runs.curves])
-
-
-def max_average(runs: Runs, budget: int) -> float:
-    """The maximum over the grid of the mean curve over seeds: the TD3 paper's "max average return"."""
-    return float(np.array([np.interp(grid(budget), *curve) for curve in runs.curves]).mean(0).max())
-
-
-def train_time(runs: Runs, budget: int) -> float | None:
-    """Mean over seeds of the seconds spent in train() up to the budget (None where a run did not record it)."""
-    seconds = [float(np.interp(budget, t, s)) for t, s in runs.train_times if len(t)]
-    return float(np.mean(seconds)) if len(seconds) == runs.n and runs.n else None
-
-
-def per_seed(runs: Runs, budget: int, measure: str) -> np.ndarray:
-    return np.array([measures(curve, budget)[measure] for curve in runs.curves])
-
-
-def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
-    """Mean of a − mean of b, Welch's 95% t interval of it, and Welch's two-sided p-value."""
-    difference = float(a.mean() - b.mean())
-    if a.std() == 0 and b.std() == 0:  # Welch's test is undefined without spread
-        return difference, difference, difference, math.nan
-    test = stats.ttest_ind(a, b, equal_var=False)
-    low, high = test.confidence_interval(0.95)
-    return difference, float(low), float(high), float(test.pvalue)
-
-
-def holm(pvalues: list[float]) -> list[float]:
-    """Holm's step-down adjusted p-values (family-wise error rate), in the order given; an undefined p counts as 1."""
-    pvalues = [1.0 if math.isnan(p) else p for p in pvalues]
-    order = np.argsort(pvalues)
-    m = len(pvalues)
-    adjusted = [1.0] * m
-    running = 0.0
-    for rank, index in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * pvalues[index]))
-        adjusted[index] = running
-    return adjusted
-
-
-def not_inferior(a: np.ndarray, b: np.ndarray, margin: float, alpha: float) -> tuple[float, bool]:
-    """Welch's one-sided (1 − alpha) lower bound on mean a − λ · mean b, and whether it lies above 0.
-
-    λ = 1 − margin where b's mean is positive, 1 + margin where it is negative: "a is at least (1 − margin) of b's
-    level". The margin is relative, so b's sampling error is in the test (a margin computed from b's mean and
-    then held fixed would leave it out).
-    """
-    scale = 1 - margin if b.mean() >= 0 else 1 + margin
-    scaled = scale * b
-    if a.std() == 0 and b.std() == 0:
-        low = float(a.mean() - scaled.mean())
-    else:
-        low = float(stats.ttest_ind(a, scaled, equal_var=False, alternative="greater").confidence_interval(1 - alpha)[0])
-    return low, low > 0
-
-
-def verdict(difference: float, adjusted_p: float, non_inferior: bool) -> str:
-    """Ahead or behind where Holm's correction separates the two; else not inferior at the margin, or undecided."""
-    if adjusted_p < ALPHA:
-        return "ahead" if difference > 0 else "behind"
-    return "not inferior" if non_inferior else "undecided"
-
-
-def gap_closed(variant: float, defaults: float, pposgd: float) -> float:
-    """0 at the defaults' value, 1 at PPOSGD's (NaN when the two do not differ)."""
-    gap = pposgd - defaults
-    return (variant - defaults) / gap if gap else math.nan
-
-
 # ---------------------------------------------------------------------------------------------------------- page
+
+
+def label(runs: Runs) -> str:
+    """The name of a setting on the page."""
+    if (runs.algo, runs.variant) == DEFAULTS:
+        return "PPOKFAC 0.2.0 defaults"
+    if (runs.algo, runs.variant) == PPOSGD:
+        return "PPOSGD"
+    if (runs.algo, runs.variant) == DEFAULTS_0_4:
+        return f"PPOKFAC 0.4.0 defaults ({runs.variant})"
+    return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
 
 
 def fmt(value: float) -> str:
@@ -228,7 +85,7 @@ def plot(env: str, settings: list[Runs], budget: int, path: Path, baseline: tupl
         ys = np.array([np.interp(points, *curve) for curve in runs.curves])
         style = dict(color="black", lw=2) if (runs.algo, runs.variant) == PPOSGD else {}
         style = dict(color="grey", lw=2, ls="--") if (runs.algo, runs.variant) == baseline else style
-        ax.plot(points, ys.mean(0), label=f"{runs.label} ({runs.n})", **style)
+        ax.plot(points, ys.mean(0), label=f"{label(runs)} ({runs.n})", **style)
     ax.set_title(f"{env}: mean over seeds")
     ax.set_xlabel("timesteps")
     ax.set_ylabel("mean return, last 100 episodes")
@@ -270,11 +127,6 @@ def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
     }
 
 
-def relative_change(variant: float, baseline: float, pposgd: float) -> float:
-    """The change from the baseline in units of PPOSGD's level: (variant − baseline) / |PPOSGD's|."""
-    return (variant - baseline) / abs(pposgd) if pposgd else math.nan
-
-
 def _short(value: float) -> str:
     return f"{value:.2f}".rstrip("0").rstrip(".")
 
@@ -308,7 +160,7 @@ def screen_rows(
         auc = per_seed(runs, budget, "auc")
         low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
         cells = [
-            runs.label,
+            label(runs),
             str(runs.n),
             f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]",
             fmt(per_seed(runs, budget, "half").mean()),
@@ -389,7 +241,7 @@ def final_rows(
         for runs in present:
             auc = per_seed(runs, budget, "auc")
             low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
-            cells = [env, runs.label, str(runs.n), f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]"]
+            cells = [env, label(runs), str(runs.n), f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]"]
             cells += [fmt(at(runs, c).mean()) for c in FINAL_CHECKPOINTS]
             for measure in ("auc", "end"):
                 found = results.get((env, measure, runs.variant)) if runs.algo == "ppokfac" else None

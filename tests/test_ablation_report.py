@@ -1,4 +1,5 @@
-"""The ablation page (benchmarks/ablation.py): measures read from whole curves, Holm's correction, the screen's rule."""
+"""The ablation page (benchmarks/ablation.py) and its pieces: measures read from whole curves (curves.py), Welch's
+test and Holm's correction (judging.py), the screen's and the rounds' rules."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from scipy import stats
 from tests.test_benchmarks import _module
 
 ablation = _module("ablation")
+curves = _module("curves")
+judging = _module("judging")
 
 
 def write_run(results: Path, algo: str, variant: str, env: str, seed: int, n_timesteps: int, level: float) -> None:
@@ -30,24 +33,24 @@ def write_run(results: Path, algo: str, variant: str, env: str, seed: int, n_tim
 def test_measures_come_from_the_whole_curve():
     timesteps = np.arange(2048, 500_001 + 2048, 2048, dtype=float)
     curve = (timesteps, timesteps / 1000)  # return = thousands of steps
-    m = ablation.measures(curve, 500_000)
+    m = curves.measures(curve, 500_000)
     assert m["auc"] == pytest.approx(np.mean(np.arange(10, 501, 10)))  # the grid every 10k steps
     assert m["half"] == pytest.approx(250.0)
     assert m["end"] == pytest.approx(500.0)
     # a 1M-step run read at 500k: its first half only
     longer = np.arange(2048, 1_000_001 + 2048, 2048, dtype=float)
-    assert ablation.measures((longer, longer / 1000), 500_000) == pytest.approx(m)
+    assert curves.measures((longer, longer / 1000), 500_000) == pytest.approx(m)
 
 
 def test_holm_matches_the_textbook_step_down():
     # sorted: 0.005·4 = 0.02, 0.01·3 = 0.03, 0.03·2 = 0.06, max(0.04·1, 0.06) = 0.06
-    assert ablation.holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
-    assert ablation.holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+    assert judging.holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert judging.holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
 
 
 def test_welch_is_scipy_s_unequal_variance_test():
     a, b = np.array([1.0, 2.0, 4.0]), np.array([0.0, 0.5, 0.7, 0.2])
-    difference, low, high, p = ablation.welch(a, b)
+    difference, low, high, p = judging.welch(a, b)
     test = stats.ttest_ind(a, b, equal_var=False)
     assert difference == pytest.approx(a.mean() - b.mean())
     assert (low, high) == pytest.approx(tuple(test.confidence_interval(0.95)))
@@ -88,11 +91,11 @@ def test_the_non_inferiority_bound_is_welch_s_one_sided_interval_on_the_scaled_r
         va, vb = mine.var(ddof=1) / len(mine), scaled.var(ddof=1) / len(scaled)
         df = (va + vb) ** 2 / (va**2 / (len(mine) - 1) + vb**2 / (len(scaled) - 1))  # Welch–Satterthwaite
         expected = mine.mean() - scaled.mean() - stats.t.ppf(1 - 0.01, df) * np.sqrt(va + vb)
-        low, ok = ablation.not_inferior(mine, reference, margin=0.1, alpha=0.01)
+        low, ok = judging.not_inferior(mine, reference, margin=0.1, alpha=0.01)
         assert low == pytest.approx(expected)
         assert ok == (expected > 0)
-    assert ablation.not_inferior(b + 100, b, margin=0.1, alpha=0.01)[1]
-    assert not ablation.not_inferior(a, b, margin=0.0, alpha=0.01)[1]
+    assert judging.not_inferior(b + 100, b, margin=0.1, alpha=0.01)[1]
+    assert not judging.not_inferior(a, b, margin=0.0, alpha=0.01)[1]
 
 
 def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):

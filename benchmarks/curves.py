@@ -1,0 +1,106 @@
+"""The runs of a sweep (benchmarks/sweep.py) as learning curves, and the measures read from a whole curve.
+
+A run's curve is the report's measure, the mean return of the last 100 training episodes, against timesteps.
+At a budget T: the **AUC**, the mean of the curve over (0, T] on a grid every 10k steps (how well it learns all
+along), and the curve at T/2 and at T.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+GRID_STEP = 10_000
+
+
+@dataclass
+class Runs:
+    """The finished seeds of one algorithm and variant on one environment, as curves."""
+
+    algo: str
+    variant: str
+    env: str
+    seeds: list[int] = field(default_factory=list)
+    lengths: list[int] = field(default_factory=list)
+    curves: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, mean_return)
+    train_times: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, seconds in train())
+
+    @property
+    def n(self) -> int:
+        return len(self.seeds)
+
+
+def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
+    """Every finished run at least ``budget`` steps long, one per seed: the run of exactly that length where a seed has one,
+    else its shortest longer run (read up to ``budget``)."""
+    found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
+    for summary_path in sorted(results.glob("*.json")):
+        summary = json.loads(summary_path.read_text())
+        if summary["n_timesteps"] < budget:
+            continue
+        with open(summary_path.with_suffix(".csv")) as file:
+            rows = list(csv.DictReader(file))
+        scored = [r for r in rows if r["mean_return"]]
+        curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
+        timed = [r for r in rows if r.get("train_time")]
+        times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
+        key = (summary["algo"], summary["variant"], summary["env"])
+        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times))
+    settings = {}
+    for key, runs in found.items():
+        by_seed: dict[int, tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {}
+        for run in sorted(runs, key=lambda r: -r[0]):  # shortest last: it wins
+            by_seed[run[1]] = run
+        chosen = [by_seed[seed] for seed in sorted(by_seed)]
+        settings[key] = Runs(
+            *key, [r[1] for r in chosen], [r[0] for r in chosen], [r[2] for r in chosen], [r[3] for r in chosen]
+        )
+    return settings
+
+
+# ------------------------------------------------------------------------------------------------------ measures
+
+
+def grid(budget: int) -> np.ndarray:
+    return np.arange(GRID_STEP, budget + 1, GRID_STEP, dtype=float)
+
+
+def measures(curve: tuple[np.ndarray, np.ndarray], budget: int) -> dict[str, float]:
+    """AUC (mean of the curve on the grid up to the budget), and the curve at half the budget and at the budget.
+
+    Before a run's first finished episodes its curve takes its first value; between rows it is interpolated.
+    """
+    timesteps, returns = curve
+    values = np.interp(grid(budget), timesteps, returns)
+    return {
+        "auc": float(values.mean()),
+        "half": float(np.interp(budget / 2, timesteps, returns)),
+        "end": float(np.interp(budget, timesteps, returns)),
+    }
+
+
+MEASURES = {"auc": "AUC", "half": "R@T/2", "end": "R@T"}
+
+
+def at(runs: Runs, step: int) -> np.ndarray:
+    """Each seed's curve at ``step``."""
+    return np.array([float(np.interp(step, *curve)) for curve in runs.curves])
+
+
+def max_average(runs: Runs, budget: int) -> float:
+    """The maximum over the grid of the mean curve over seeds: the TD3 paper's "max average return"."""
+    return float(np.array([np.interp(grid(budget), *curve) for curve in runs.curves]).mean(0).max())
+
+
+def train_time(runs: Runs, budget: int) -> float | None:
+    """Mean over seeds of the seconds spent in train() up to the budget (None where a run did not record it)."""
+    seconds = [float(np.interp(budget, t, s)) for t, s in runs.train_times if len(t)]
+    return float(np.mean(seconds)) if len(seconds) == runs.n and runs.n else None
+
+
+def per_seed(runs: Runs, budget: int, measure: str) -> np.ndarray:
+    return np.array([measures(curve, budget)[measure] for curve in runs.curves])
