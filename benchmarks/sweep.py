@@ -20,6 +20,12 @@ Every run writes its learning curve as it goes, one row per iteration, to
 - ``policy_std``: the mean standard deviation of a Gaussian policy, exp(``log_std``) (empty for other policies;
   runs committed before the column existed lack it).
 
+A group with ``world_size: N`` (N > 1) runs each of its runs data-parallel on N processes (torchrun on this
+machine, gloo, :mod:`sb3_kfac.common.distributed`), named ``...__s<seed>__w<N>``: ``n_timesteps`` is the run's
+total over the ranks, each rank collects ``n_steps`` per update, so an update uses N times as many samples. Its
+curve is rank 0's: ``timesteps`` counts every rank's steps, ``mean_return`` and ``episodes`` are rank 0's
+episodes, a sample of the same policy, and ``train_time`` is rank 0's. Such a run takes N of the ``--jobs``.
+
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
 unfinished run starts over. A ``.lock`` file marks a run in progress, so that two sweeps can share the work.
@@ -71,10 +77,12 @@ class Run:
     n_timesteps: int
     variant: str = "default"
     overrides: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
+    world_size: int = 1
 
     @property
     def name(self) -> str:
-        return f"{self.algo}__{self.env}__{self.variant}__{self.n_timesteps // 1000}k__s{self.seed}"
+        name = f"{self.algo}__{self.env}__{self.variant}__{self.n_timesteps // 1000}k__s{self.seed}"
+        return name if self.world_size == 1 else f"{name}__w{self.world_size}"
 
     def path(self, results: Path, suffix: str) -> Path:
         return results / f"{self.name}{suffix}"
@@ -115,13 +123,17 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
             continue
         variants = group.get("variants") or {"default": {}}
         base = _base(group_name, group)
+        world_size = group.get("world_size", 1)
+        if not isinstance(world_size, int) or isinstance(world_size, bool) or world_size < 1:
+            raise SystemExit(f"group {group_name!r}: invalid world_size={world_size!r}; allowed: an integer >= 1")
         # environments outermost: an environment's seeds finish together, so its comparisons come first
         for env in group["envs"]:
             for seed in group["seeds"]:
                 for variant, overrides in variants.items():
                     for algo in group["algos"]:
                         settings = _merge(base.get(algo, {}), overrides or {})
-                        runs.setdefault(Run(algo, env, seed, int(group["n_timesteps"]), variant, settings))
+                        run = Run(algo, env, seed, int(group["n_timesteps"]), variant, settings, world_size)
+                        runs.setdefault(run)
     return list(runs)
 
 
@@ -147,7 +159,8 @@ def run_one(run: Run, results: Path) -> None:
     from sb3_kfac.zoo.exp_manager import KFACExperimentManager
 
     torch.set_num_threads(1)
-    curve_path = run.path(results, ".csv")
+    main_rank = int(os.environ.get("RANK", "0")) == 0  # a data-parallel run's other ranks write nothing
+    curve_path = run.path(results, ".csv") if main_rank else Path(os.devnull)
     start = time.perf_counter()
     train_time = [0.0]
     measured_kl: list[float | None] = [None]
@@ -169,7 +182,7 @@ def run_one(run: Run, results: Path) -> None:
             self.iterations += 1
             self.writer.writerow(
                 {
-                    "timesteps": model.num_timesteps,
+                    "timesteps": model.num_timesteps * run.world_size,
                     "iterations": self.iterations,
                     "gradient_steps": model._n_updates,
                     "episodes": self.n_episodes,
@@ -232,15 +245,21 @@ def run_one(run: Run, results: Path) -> None:
         model.train = train  # type: ignore[method-assign]
         writer = CurveWriter(file)
         writer.writer.writeheader()
-        model.learn(run.n_timesteps, callback=writer)
+        # a data-parallel run's manager has divided n_timesteps over the ranks
+        model.learn(manager.n_timesteps, callback=writer)
         model.env.close()
         returns = [info["r"] for info in model.ep_info_buffer]
+    if torch.distributed.is_initialized():
+        torch.distributed.barrier()  # no rank tears gloo down while another still talks to it
+        torch.distributed.destroy_process_group()
+    if not main_rank:
+        return
 
     summary = {
         **asdict(run),
         "name": run.name,
         "final_return": float(np.mean(returns)) if returns else None,
-        "timesteps": model.num_timesteps,
+        "timesteps": model.num_timesteps * run.world_size,
         "iterations": writer.iterations,
         "wall_time": time.perf_counter() - start,
         "train_time": train_time[0],
@@ -307,11 +326,14 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     try:
         while pending or running:
-            while pending and len(running) < jobs:
+            while pending and sum(r.world_size for r in running) + min(pending[0].world_size, jobs) <= jobs:
                 run = pending.pop(0)
                 if run.path(results, ".json").exists() or not _take(run, results):
                     continue
                 command = [sys.executable, __file__, "--run-one", json.dumps(asdict(run)), "--results", str(results)]
+                if run.world_size > 1:
+                    launch = ["-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={run.world_size}"]
+                    command = [sys.executable, *launch, *command[1:]]
                 with open(run.path(results, ".log"), "w") as log:  # the child keeps its own descriptor
                     process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=environment)
                 # the lock names the run's own process from now on: a sweep stopped without its runs (kill -9)

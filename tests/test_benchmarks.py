@@ -415,3 +415,27 @@ def test_the_distributed_benchmark_counts_every_rank_s_steps(torchrun_lock):
     rows = [line.split("|")[1:-1] for line in done.stdout.splitlines() if line.startswith("| ppokfac")]
     assert [int(r[1]) for r in rows] == [1, 2]
     assert float(rows[0][3]) == 1.0 and all(float(r[2]) > 0 and float(r[4]) > 0 for r in rows)
+
+
+def test_a_data_parallel_sweep_run_writes_one_curve_of_every_rank_s_steps(tmp_path, torchrun_lock):
+    spec = tmp_path / "w2.yml"
+    spec.write_text(
+        "groups:\n  g:\n    algos: [ppokfac]\n    envs: [Pendulum-v1]\n    seeds: [0]\n    n_timesteps: 8192\n"
+        "    world_size: 2\n    variants:\n      small: {n_steps: 256}\n"
+    )
+    (run,) = sweep.load_sweep(spec, None)
+    assert run.name == "ppokfac__Pendulum-v1__small__8k__s0__w2" and run.world_size == 2
+    results = tmp_path / "runs"
+    command = [sys.executable, str(BENCHMARKS / "sweep.py"), str(spec), "--results", str(results), "--jobs", "2"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "[1/1] finished" in done.stdout, done.stdout + (results / f"{run.name}.log").read_text()
+    # each rank: 4 environments x 256 steps per update, so an update takes 2048 steps of the run's 8192
+    rows = _rows(results / f"{run.name}.csv")
+    assert [int(r["timesteps"]) for r in rows] == [2048, 4096, 6144, 8192]
+    assert int(rows[-1]["episodes"]) == 4096 // 200  # rank 0's episodes: its half of the steps
+    summary = json.loads((results / f"{run.name}.json").read_text())
+    assert summary["timesteps"] == 8192 and summary["world_size"] == 2 and summary["iterations"] == 4
+    assert sorted(p.name for p in results.iterdir()) == [f"{run.name}{s}" for s in (".csv", ".json", ".log")]
+    spec.write_text(spec.read_text().replace("world_size: 2", "world_size: 0"))
+    with pytest.raises(SystemExit, match="invalid world_size=0"):
+        sweep.load_sweep(spec, None)
