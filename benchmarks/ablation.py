@@ -36,8 +36,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from curves import GRID_STEP, MEASURES, Runs, at, grid, load, max_average, per_seed, train_time  # noqa: E402
-from judging import ALPHA, gap_closed, holm, not_inferior, relative_change, verdict, welch  # noqa: E402
-from scipy import stats  # noqa: E402
+from judging import ALPHA, gap_closed, holm, mean_ci, not_inferior, relative_change, verdict, welch  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -136,13 +135,15 @@ def screen_rows(
     env: str,
     budget: int,
     variants: set[str],
-    baseline: tuple[str, str] = DEFAULTS,
+    baseline: tuple[tuple[str, str], str] = (DEFAULTS, "defaults"),
     score: tuple[str, Callable[[float, float, float], float]] = ("gap closed (AUC)", gap_closed),
+    fixed_family: bool = False,
 ) -> tuple[list[Runs], list[str]]:
-    """The table of one environment: PPOSGD, the ``baseline``, then each of ``variants`` with enough seeds, each
-    variant tested against the baseline; the last column is ``score`` (its name, and its value from the AUC
-    means of the variant, the baseline and PPOSGD)."""
-    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*baseline, env))
+    """The table of one environment: PPOSGD, the ``baseline`` (its key and its name in the header), then each of
+    ``variants`` with enough seeds, each tested against the baseline; the last column is ``score`` (its name,
+    and its value from the AUC means of the variant, the baseline and PPOSGD). Holm's family: the variants shown,
+    or with ``fixed_family`` all of ``variants``, one still short of its seeds counting with p = 1."""
+    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*baseline[0], env))
     if reference is None or defaults is None or reference.n < MIN_SEEDS or defaults.n < MIN_SEEDS:
         return [], []
     chosen = sorted(
@@ -151,14 +152,14 @@ def screen_rows(
     )
     chosen = [s for s in chosen if s.n >= MIN_SEEDS]
     tests = {m: [welch(per_seed(v, budget, m), per_seed(defaults, budget, m)) for v in chosen] for m in MEASURES}
-    adjusted = {m: holm([t[3] for t in tests[m]]) if tests[m] else [] for m in MEASURES}
-    name = "defaults" if baseline == DEFAULTS else "0.4.0 defaults"
-    header = f"| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs {name} [95% CI], Holm p | ΔR@T, Holm p |"
+    padding = [1.0] * (len(variants) - len(chosen)) if fixed_family else []
+    adjusted = {m: holm([t[3] for t in tests[m]] + padding)[: len(chosen)] if tests[m] else [] for m in MEASURES}
+    header = f"| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs {baseline[1]} [95% CI], Holm p | ΔR@T, Holm p |"
     lines = [header + f" {score[0]} |", "|---|---|---|---|---|---|---|---|"]
     ref_auc, def_auc = per_seed(reference, budget, "auc").mean(), per_seed(defaults, budget, "auc").mean()
     for i, runs in enumerate([reference, defaults, *chosen]):
         auc = per_seed(runs, budget, "auc")
-        low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
+        low, high = mean_ci(auc)
         cells = [
             label(runs),
             str(runs.n),
@@ -240,7 +241,7 @@ def final_rows(
         shown[env] = present
         for runs in present:
             auc = per_seed(runs, budget, "auc")
-            low, high = stats.ttest_1samp(auc, 0.0).confidence_interval(0.95) if auc.std() > 0 else (auc[0], auc[0])
+            low, high = mean_ci(auc)
             cells = [env, label(runs), str(runs.n), f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]"]
             cells += [fmt(at(runs, c).mean()) for c in FINAL_CHECKPOINTS]
             for measure in ("auc", "end"):
@@ -291,11 +292,9 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
             if runs is None:
                 continue
             end = at(runs, budget)
-            low, high = (
-                stats.ttest_1samp(end, 0.0).confidence_interval(0.95) if end.std() > 0 and runs.n > 1 else (end[0], end[0])
-            )
-            label = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
-            cells = [env, label, str(runs.n), f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]"]
+            low, high = mean_ci(end)
+            name = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
+            cells = [env, name, str(runs.n), f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]"]
             cells += [fmt(max_average(runs, budget)), f"{published:g}"]
             lines.append("| " + " | ".join(cells) + " |")
     return lines + [""]
@@ -385,7 +384,15 @@ def third_round_section(
     ]
     ranking: dict[str, dict[str, float]] = {}
     for env in ENVS:
-        rows, table = screen_rows(settings, env, budget, variants, DEFAULTS_0_4, ("ΔAUC / PPOSGD's", relative_change))
+        rows, table = screen_rows(
+            settings,
+            env,
+            budget,
+            variants,
+            (DEFAULTS_0_4, "0.4.0 defaults"),
+            ("ΔAUC / PPOSGD's", relative_change),
+            fixed_family=True,
+        )
         lines += [f"### {env}", ""]
         if not rows:
             lines += ["*(0.4.0's defaults or PPOSGD have fewer than 3 seeds here)*", ""]
@@ -401,7 +408,7 @@ def third_round_section(
             )
     complete = {v: float(np.mean(list(g.values()))) for v, g in ranking.items() if len(g) == len(ENVS)}
     lines += ["### The third round's outcome", ""]
-    if not complete or len(complete) < len(variants):
+    if len(complete) < len(variants):
         waiting = sorted(variants - set(complete))
         return lines + [f"*(waiting for 3 seeds on every environment: {', '.join(waiting)})*", ""]
     lines += ["| variant | " + " | ".join(ENVS) + " | mean |", "|---|" + "---|" * (len(ENVS) + 1)]
@@ -516,8 +523,8 @@ def write_page(
             mine = None if runs is None else train_time(runs, budget)
             theirs = None if reference is None else train_time(reference, budget)
             cells.append(f"{mine / theirs:.3f} ({runs.n})" if mine is not None and theirs and runs is not None else "—")
-        label = "PPOKFAC 0.2.0 defaults" if variant == "default" else variant
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        name = "PPOKFAC 0.2.0 defaults" if variant == "default" else variant
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append("")
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)

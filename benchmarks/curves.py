@@ -35,12 +35,13 @@ class Runs:
 
 
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
-    """Every finished run at least ``budget`` steps long, one per seed: the run of exactly that length where a seed has one,
-    else its shortest longer run (read up to ``budget``)."""
+    """Every finished 1-process run at least ``budget`` steps long, one per seed: the run of exactly that length where a
+    seed has one, else its shortest longer run (read up to ``budget``)."""
     found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
-        if summary["n_timesteps"] < budget:
+        # a data-parallel run (world_size > 1) is another setting than the 1-process run of the same name
+        if summary["n_timesteps"] < budget or summary.get("world_size", 1) != 1:
             continue
         with open(summary_path.with_suffix(".csv")) as file:
             rows = list(csv.DictReader(file))

@@ -12,6 +12,14 @@ from scipy import stats
 ALPHA = 0.05
 
 
+def mean_ci(values: np.ndarray) -> tuple[float, float]:
+    """The 95% t interval of the mean of ``values`` (the mean itself where they have no spread)."""
+    if len(values) < 2 or values.std() == 0:
+        return float(values.mean()), float(values.mean())
+    low, high = stats.ttest_1samp(values, 0.0).confidence_interval(0.95)
+    return float(low), float(high)
+
+
 def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float, float]:
     """Mean of a − mean of b, Welch's 95% t interval of it, and Welch's two-sided p-value."""
     difference = float(a.mean() - b.mean())

@@ -112,6 +112,8 @@ def load(results: Path) -> dict[tuple[str, str, str], Setting]:
     settings: dict[tuple[str, str, str], Setting] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
+        if summary.get("world_size", 1) != 1:  # data-parallel runs answer another question (docs/distributed.md)
+            continue
         with open(summary_path.with_suffix(".csv")) as file:
             rows = [r for r in csv.DictReader(file) if r["mean_return"]]
         curve = Curve(*(np.array([float(r.get(k) or "nan") for r in rows]) for k in Curve.__dataclass_fields__))

@@ -24,7 +24,8 @@ A group with ``world_size: N`` (N > 1) runs each of its runs data-parallel on N 
 machine, gloo, :mod:`sb3_kfac.common.distributed`), named ``...__s<seed>__w<N>``: ``n_timesteps`` is the run's
 total over the ranks, each rank collects ``n_steps`` per update, so an update uses N times as many samples. Its
 curve is rank 0's: ``timesteps`` counts every rank's steps, ``mean_return`` and ``episodes`` are rank 0's
-episodes, a sample of the same policy, and ``train_time`` is rank 0's. Such a run takes N of the ``--jobs``.
+episodes, a sample of the same policy, and ``train_time`` is rank 0's. Such a run takes N of the ``--jobs`` (all
+of them, and runs alone, where ``--jobs`` is below N).
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
@@ -159,8 +160,6 @@ def run_one(run: Run, results: Path) -> None:
     from sb3_kfac.zoo.exp_manager import KFACExperimentManager
 
     torch.set_num_threads(1)
-    main_rank = int(os.environ.get("RANK", "0")) == 0  # a data-parallel run's other ranks write nothing
-    curve_path = run.path(results, ".csv") if main_rank else Path(os.devnull)
     start = time.perf_counter()
     train_time = [0.0]
     measured_kl: list[float | None] = [None]
@@ -182,7 +181,7 @@ def run_one(run: Run, results: Path) -> None:
             self.iterations += 1
             self.writer.writerow(
                 {
-                    "timesteps": model.num_timesteps * run.world_size,
+                    "timesteps": model.num_timesteps * world_size,
                     "iterations": self.iterations,
                     "gradient_steps": model._n_updates,
                     "episodes": self.n_episodes,
@@ -211,7 +210,7 @@ def run_one(run: Run, results: Path) -> None:
         def _on_training_end(self) -> None:
             self._write()
 
-    with tempfile.TemporaryDirectory() as log_folder, open(curve_path, "w", newline="") as file:
+    with tempfile.TemporaryDirectory() as log_folder:
         manager = KFACExperimentManager(
             argparse.Namespace(**asdict(run)),
             run.algo,
@@ -225,6 +224,9 @@ def run_one(run: Run, results: Path) -> None:
             log_interval=-1,
         )
         model, saved_hyperparams = manager.setup_experiment()
+        world_size = 1 if manager.distributed is None else manager.distributed.world_size
+        if world_size != run.world_size:
+            raise SystemExit(f"{run.name}: started on {world_size} process(es), its group asks for {run.world_size}")
         timed = model.train
 
         def policy_distribution() -> Any:
@@ -243,23 +245,25 @@ def run_one(run: Run, results: Path) -> None:
                 measured_kl[0] = mean_kl(old, policy_distribution())
 
         model.train = train  # type: ignore[method-assign]
-        writer = CurveWriter(file)
-        writer.writer.writeheader()
-        # a data-parallel run's manager has divided n_timesteps over the ranks
-        model.learn(manager.n_timesteps, callback=writer)
+        # a data-parallel run's other ranks write nothing
+        with open(run.path(results, ".csv") if manager.is_main else os.devnull, "w", newline="") as file:
+            writer = CurveWriter(file)
+            writer.writer.writeheader()
+            # a data-parallel run's manager has divided n_timesteps over the ranks
+            model.learn(manager.n_timesteps, callback=writer)
         model.env.close()
         returns = [info["r"] for info in model.ep_info_buffer]
     if torch.distributed.is_initialized():
         torch.distributed.barrier()  # no rank tears gloo down while another still talks to it
         torch.distributed.destroy_process_group()
-    if not main_rank:
+    if not manager.is_main:
         return
 
     summary = {
         **asdict(run),
         "name": run.name,
         "final_return": float(np.mean(returns)) if returns else None,
-        "timesteps": model.num_timesteps * run.world_size,
+        "timesteps": model.num_timesteps * world_size,
         "iterations": writer.iterations,
         "wall_time": time.perf_counter() - start,
         "train_time": train_time[0],

@@ -170,20 +170,37 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
             write_run(results, "ppokfac", "worse", env, seed, 500_000, 250 + jitter)  # AUC 127.5: −127.5
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
-        f"groups:\n  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
+        "groups:\n  screen:\n    n_timesteps: 500000\n    variants:\n      screened: {}\n"
+        f"  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
         "      worse: {}\n"
     )
-    assert ablation.ablation_variants(sweep_file) == set()  # its own family, not the screen's
+    assert ablation.ablation_variants(sweep_file) == {"screened"}  # the round is a family of its own
     assert ablation.third_round_variants(sweep_file) == {"better", "worse"}
     out = tmp_path / "ablation.md"
     settings = ablation.load(results, 500_000)
     ablation.write_page(settings, 500_000, out, set(), third_round=ablation.third_round_variants(sweep_file))
     third = out.read_text().split("## The third round", 1)[1]
+    # each change against 0.4.0's defaults, Holm's correction over the round's two changes
+    auc = {v: curves.per_seed(settings[("ppokfac", v, "Hopper-v5")], 500_000, "auc") for v in ("better", "worse", baseline)}
+    p_values = [judging.welch(auc[v], auc[baseline])[3] for v in ("better", "worse")]
+    hopper = third.split("### Hopper-v5")[1].split("###")[0]
+    row = next(line for line in hopper.splitlines() if line.startswith("| better |"))
+    assert f"], {judging.holm(p_values)[0]:.2f} |" in row and "| 255 [" in row
     # ΔAUC / |PPOSGD's AUC|: 255 / 510 and −127.5 / 510, the mean over the environments beside them
     outcome = third.split("### The third round's outcome")[1]
     assert outcome.index("| better | 0.50 | 0.50 | 0.50 | 0.50 |") < outcome.index("| worse | -0.25 | -0.25 | -0.25 | -0.25 |")
     assert "**better** goes on" in outcome
     assert "| PPOKFAC 0.4.0 defaults (" in third and (tmp_path / "ablation" / "third_hopper.png").is_file()
+    # a change short of its seeds: no outcome yet, and it still counts in the family (p = 1)
+    for suffix in (".json", ".csv"):
+        (results / f"ppokfac__Hopper-v5__worse__500k__s0{suffix}").unlink()
+    settings = ablation.load(results, 500_000)
+    ablation.write_page(settings, 500_000, out, set(), third_round={"better", "worse"})
+    third = out.read_text().split("## The third round", 1)[1]
+    assert "*(waiting for 3 seeds on every environment: worse)*" in third
+    row = next(line for line in third.split("### Hopper-v5")[1].splitlines() if line.startswith("| better |"))
+    assert f"], {judging.holm([p_values[0], 1.0])[0]:.2f} |" in row
+    write_run(results, "ppokfac", "worse", "Hopper-v5", 0, 500_000, 250 - 1)
     # nothing ahead: none goes on
     for env in ablation.ENVS:
         for seed in range(3):

@@ -2,12 +2,12 @@
 # samples: `world_size: 2`, each rank collecting the entry's n_steps) against one rank's 2048, for K-FAC
 # (PPOKFAC at 0.4.0's defaults) and for Adam (PPOSGD, whose minibatch gradients are averaged over the ranks:
 # 2 x 64 per step), on the report's batch-size environments. Two budgets: at equal steps (1M steps in all, half
-# the updates of one rank) and at equal updates (2M steps in all, the 488 updates of a 1M-step run on one rank).
+# the updates of one rank) and at equal updates (2M steps in all, the 489 updates of a 1M-step run on one rank).
 # The 1-rank runs: PPOKFAC's of benchmarks/sweeps/ablation.yml (`kfac_critic_5+delta_0.01`), PPOSGD's of
 # benchmarks/sweeps/report.yml, seeds 0-4.
 #
-# Cost on the 2-core development machine: a 2-rank run takes both cores; about 7 min (PPOKFAC) and 9 min (PPOSGD)
-# per 1M steps in all.
+# Cost on the 2-core development machine: a 2-rank run takes both cores, about 7 min (PPOKFAC) and 9 min (PPOSGD)
+# per 1M steps in all (estimates): 2 envs x 3 seeds x 3M steps, about 4.8 hours one run after another.
 #
 #   python benchmarks/sweep.py benchmarks/sweeps/distributed.yml --jobs 2    # resumable
 0_4_defaults: &defaults_0_4
