@@ -9,7 +9,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import set_random_seed
 
-from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
+from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, KFACOptimizer
 
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
@@ -181,6 +181,33 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     changed.save(tmp_path / "again.zip")
     again = PPOKFAC.load(tmp_path / "again.zip")
     assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
+
+
+def test_a_model_saved_before_float32_eigh_dim_keeps_every_eigendecomposition_in_float64(tmp_path, monkeypatch):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="kfac")
+    assert model.kfac_optimizer.float32_eigh_dim == 256 and model.critic_optimizer.float32_eigh_dim == 256
+    model.learn(64)
+    # what sb3_kfac 0.4.0 saved: no such key, in the settings or in the optimizers' state
+    for name in ("kfac_kwargs", "critic_kfac_kwargs"):
+        getattr(model, name).pop("float32_eigh_dim")
+    state_dict = KFACOptimizer.state_dict
+
+    def without_the_key(self):
+        state = state_dict(self)
+        state["kfac"].pop("float32_eigh_dim")
+        return state
+
+    with monkeypatch.context() as patch:
+        patch.setattr(KFACOptimizer, "state_dict", without_the_key)
+        model.save(tmp_path / "old.zip")
+    old = PPOKFAC.load(tmp_path / "old.zip")
+    for optimizer, name in ((old.kfac_optimizer, "kfac_kwargs"), (old.critic_optimizer, "critic_kfac_kwargs")):
+        assert optimizer.float32_eigh_dim is None and getattr(old, name)["float32_eigh_dim"] is None
+        assert all(f.eigh_dtype == torch.float64 for pair in optimizer.factors.values() for f in pair)
+    # given to load, a value takes effect in the factors
+    wide = PPOKFAC.load(tmp_path / "old.zip", kfac_kwargs=dict(float32_eigh_dim=2))
+    assert wide.kfac_kwargs["float32_eigh_dim"] == 2
+    assert [f.eigh_dtype for f in wide.kfac_optimizer.factors["mlp_extractor.policy_net.0"]] == [torch.float32] * 2
 
 
 @pytest.mark.parametrize(

@@ -48,6 +48,7 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     weight_decay_mode="damping",
     inv_update_freq=2,
     max_dense_dim=1024,
+    float32_eigh_dim=256,
     free_curvature="exact",
 )
 

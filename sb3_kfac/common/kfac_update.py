@@ -76,6 +76,7 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     weight_decay=3e-4,
     inv_update_freq=2,
     max_dense_dim=1024,
+    float32_eigh_dim=256,
     dampening=0.0,
     free_curvature="damping",
     weight_decay_mode="gradient",
@@ -465,6 +466,13 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if legacy:  # the settings 0.2.0 had and did not save, so that the model reports (and saves) what it runs
             model.kfac_kwargs = {**LEGACY_KFAC_SETTINGS, **model.kfac_kwargs}
             model.adaptive_lr_kwargs = {**LEGACY_ADAPTIVE_LR_SETTINGS, **model.adaptive_lr_kwargs}
+        # saved before float32_eigh_dim existed (up to 0.4.0): its optimizers' state restored float64 throughout, as
+        # the model was trained, and the settings say so
+        optimizers = {"kfac_kwargs": model.kfac_optimizer, "critic_kfac_kwargs": model.critic_optimizer}
+        for name, optimizer in optimizers.items():
+            saved = getattr(model, name, None)
+            if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict) and "float32_eigh_dim" not in saved:
+                setattr(model, name, {**saved, "float32_eigh_dim": optimizer.float32_eigh_dim})
         model._apply_loaded_settings(given)
         return model
 
@@ -679,7 +687,7 @@ def _contains(callback: object, kind: type[BaseCallback]) -> bool:
 _LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 _GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
-_ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode")
+_ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode", "float32_eigh_dim")
 
 
 _LIBRARIES = (str(pathlib.Path(__file__).resolve().parents[1]), str(pathlib.Path(stable_baselines3.__file__).resolve().parent))

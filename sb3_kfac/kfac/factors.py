@@ -19,11 +19,14 @@ class Factor:
     :param dim: side length of the (square) factor
     :param diagonal: keep only the diagonal (for free parameters too large for a dense block); the
         eigenbasis is then the identity and the eigenvalues are the diagonal itself
+    :param eigh_dtype: the precision of the eigendecomposition (float64, or float32: about half the time on
+        large factors); a factor kept in float64 is decomposed in float64 either way
     """
 
-    def __init__(self, dim: int, diagonal: bool = False) -> None:
+    def __init__(self, dim: int, diagonal: bool = False, eigh_dtype: torch.dtype = torch.float64) -> None:
         self.dim = dim
         self.diagonal = diagonal
+        self.eigh_dtype = eigh_dtype
         self.value: Tensor | None = None
         self.eigvecs: Tensor | None = None
         self.eigvals: Tensor | None = None
@@ -53,9 +56,9 @@ class Factor:
     def decompose(self) -> bool:
         """Refresh the eigendecomposition from the current running average.
 
-        Done in float64 on the symmetrized factor, eigenvalues clamped at zero (the factor is PSD; negative
-        values are round-off). Returns False, keeping the last good decomposition, when the factor is not
-        finite or ``torch.linalg.eigh`` fails.
+        Done in ``eigh_dtype`` (or the factor's own precision, if higher) on the symmetrized factor, eigenvalues
+        clamped at zero (the factor is PSD; negative values are round-off). Returns False, keeping the last good
+        decomposition, when the factor is not finite or ``torch.linalg.eigh`` fails.
         """
         if self.value is None:
             return False
@@ -64,7 +67,7 @@ class Factor:
         if self.diagonal:
             self.eigvals = self.value.clamp(min=0.0)
             return True
-        matrix = self.value.to(torch.float64)
+        matrix = self.value.to(torch.promote_types(self.eigh_dtype, self.value.dtype))
         matrix = 0.5 * (matrix + matrix.T)
         try:
             eigvals, eigvecs = torch.linalg.eigh(matrix)

@@ -236,6 +236,12 @@ class KFACOptimizer(Optimizer):
         curvature of the regularized loss) and, with ``weight_decay_mode="gradient"``, wd·θ to the gradient
     :param inv_update_freq: refresh the eigendecompositions every this many steps (≥ 1)
     :param max_dense_dim: free parameters with more elements than this get a diagonal Fisher block (≥ 1)
+    :param float32_eigh_dim: factors of this side or more are eigendecomposed in float32, in 0.4–0.6 of
+        float64's time from a side of 256 on (``benchmarks/bench_eigh.py``); smaller ones in float64, where the
+        time is small either way. None: every factor in float64. The preconditioned direction differs from
+        float64's by about float32's precision times the damped factor's condition number: 3.3e-5 relative on
+        a 300-input layer at damping 1e-2, where float32 statistics alone give 1.0e-5
+        (``tests/test_optimizer_options.py``)
     :param params: the parameters this optimizer owns, all from ``model`` (default: every trainable one):
         two optimizers over disjoint parts of one model (an actor and a critic) each precondition, and
         trust-region-scale, their own blocks. A layer's weight and bias go together.
@@ -265,6 +271,7 @@ class KFACOptimizer(Optimizer):
         weight_decay: float = 0.0,
         inv_update_freq: int = 10,
         max_dense_dim: int = 1024,
+        float32_eigh_dim: int | None = 256,
         params: Iterable[nn.Parameter] | None = None,
         dampening: float = 0.0,
         free_curvature: str = "exact",
@@ -281,6 +288,13 @@ class KFACOptimizer(Optimizer):
         _check("weight_decay", weight_decay, _finite(weight_decay) and weight_decay >= 0, "a finite float >= 0")
         _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
         _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
+        _check(
+            "float32_eigh_dim",
+            float32_eigh_dim,
+            float32_eigh_dim is None
+            or (isinstance(float32_eigh_dim, int) and not isinstance(float32_eigh_dim, bool) and float32_eigh_dim >= 1),
+            "an int >= 1 or None",
+        )
         _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
         _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
         _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
@@ -314,6 +328,7 @@ class KFACOptimizer(Optimizer):
             a = Factor.identity(param.device, param.dtype) if helper.a_dim == 1 else Factor(helper.a_dim)
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
+        self.float32_eigh_dim = float32_eigh_dim
         self.distributed = distributed
         self.steps = 0
         self.skipped_steps = 0
@@ -327,6 +342,19 @@ class KFACOptimizer(Optimizer):
         for helper in self.registration.module_helpers:
             helper.module.register_forward_hook(hook)
         self._helper_of = {id(h.module): h for h in self.registration.module_helpers}
+
+    @property
+    def float32_eigh_dim(self) -> int | None:
+        """Factors of this side or more are eigendecomposed in float32 (None: none are)."""
+        return self._float32_eigh_dim
+
+    @float32_eigh_dim.setter
+    def float32_eigh_dim(self, value: int | None) -> None:
+        self._float32_eigh_dim = value
+        for factors in self.factors.values():
+            for factor in factors:
+                large = value is not None and factor.dim >= value
+                factor.eigh_dtype = torch.float32 if large else torch.float64
 
     # ----------------------------------------------------------------------------------------------- recording
 
@@ -551,6 +579,7 @@ class KFACOptimizer(Optimizer):
             "rejected_statistics": self.rejected_statistics,
             "stat_decay": self.stat_decay,
             "inv_update_freq": self.inv_update_freq,
+            "float32_eigh_dim": self.float32_eigh_dim,
             "factors": {name: {"A": a.state_dict(), "G": g.state_dict()} for name, (a, g) in self.factors.items()},
         }
         return state
@@ -574,6 +603,8 @@ class KFACOptimizer(Optimizer):
             g.load_state_dict(saved["G"], param.device, param.dtype)
         for key in ("steps", "skipped_steps", "eigh_failures", "rejected_statistics", "stat_decay", "inv_update_freq"):
             setattr(self, key, kfac[key])
+        # a state saved before the setting existed was decomposed in float64 throughout
+        self.float32_eigh_dim = kfac.get("float32_eigh_dim")
 
 
 def _all_finite(groups: list[list[Tensor]]) -> list[bool]:
