@@ -439,3 +439,40 @@ def test_a_data_parallel_sweep_run_writes_one_curve_of_every_rank_s_steps(tmp_pa
     spec.write_text(spec.read_text().replace("world_size: 2", "world_size: 0"))
     with pytest.raises(SystemExit, match="invalid world_size=0"):
         sweep.load_sweep(spec, None)
+
+
+def test_the_sweep_never_runs_more_processes_than_its_jobs(tmp_path, monkeypatch):
+    """Runs of world size 1 and 2 under --jobs 2: two 1-process runs at once, a 2-rank run only when both slots
+    are free; under --jobs 1 one run at a time, a 2-rank run alone. A run finished before is skipped."""
+    running: list[sweep.Run] = []
+    peaks: list[int] = []  # the processes running, each time one starts
+
+    class FakeProcess:
+        def __init__(self, command, stdout, stderr, env):
+            self.run = sweep.Run(**json.loads(command[command.index("--run-one") + 1]))
+            self.polls, self.returncode, self.pid = 0, None, 999999999
+            running.append(self.run)
+            peaks.append(sum(r.world_size for r in running))
+
+        def poll(self):  # running at the first look, finished at the second
+            self.polls += 1
+            if self.polls < 2:
+                return None
+            running.remove(self.run)
+            self.run.path(results, ".json").write_text(json.dumps({"final_return": 0.0}))
+            self.returncode = 0
+            return 0
+
+    monkeypatch.setattr(sweep.subprocess, "Popen", FakeProcess)
+    monkeypatch.setattr(sweep.time, "sleep", lambda seconds: None)
+    results = tmp_path / "runs"
+    results.mkdir()
+    worlds = [1, 1, 2, 1, 1, 2]
+    runs = [sweep.Run("ppokfac", "Hopper-v5", seed, 1000, world_size=w) for seed, w in enumerate(worlds)]
+    for jobs, expected in ((2, [1, 2, 2, 1, 2]), (1, [1, 1, 2, 1, 2])):
+        for run in runs:
+            run.path(results, ".json").unlink(missing_ok=True)
+        runs[3].path(results, ".json").write_text("{}")  # finished before
+        peaks.clear()
+        assert sweep.sweep(runs, results, jobs=jobs, status_every=1e9) == 0
+        assert peaks == expected
