@@ -179,3 +179,12 @@ groups:
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants: *candidate
+  # ACKTR with log_std by its exact block, PPOKFAC's choice at 1M steps: stepped by its damping, ACKTR's std fell to
+  # 0.03 within 220k steps on Reacher (seed 0), which ended at -6.5 where PPOKFAC's exact block ended at -4.9
+  final_acktr_log_std_exact:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [Reacher-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants: *candidate_exact
