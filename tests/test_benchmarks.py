@@ -476,3 +476,24 @@ def test_the_sweep_never_runs_more_processes_than_its_jobs(tmp_path, monkeypatch
         peaks.clear()
         assert sweep.sweep(runs, results, jobs=jobs, status_every=1e9) == 0
         assert peaks == expected
+
+
+def test_the_end_to_end_benchmark_counts_each_optimizer_s_state():
+    command = [sys.executable, str(BENCHMARKS / "bench_end_to_end.py"), "--env", "Pendulum-v1", "--timesteps", "4096"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-4000:]
+    rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in done.stdout.splitlines() if line.startswith("| PPO")}
+    assert set(rows) == {"PPOKFAC", "PPOSGD"} and all(int(r[1]) == 4096 for r in rows.values())
+    # Pendulum's (64, 64) actor and critic: 3 -> 64 -> 64 -> 1, and log_std
+    params = 2 * (3 * 64 + 64 + 64 * 64 + 64 + 64 + 1) + 1
+    assert int(rows["PPOSGD"][6]) == int(rows["PPOKFAC"][6]) == 4 * params
+    # Adam: two moments per parameter, and a float32 step count per parameter tensor (13)
+    assert int(rows["PPOSGD"][5]) == 2 * 4 * params + 4 * 13
+
+    # K-FAC, actor and critic: per layer A and G with their eigenvectors and eigenvalues; log_std's [1] (value and
+    # eigenvalue) and 1 x 1 G (value, eigenvector, eigenvalue); a momentum buffer per parameter
+    def layer(inputs: int, outputs: int) -> int:
+        return 2 * (inputs + 1) ** 2 + (inputs + 1) + 2 * outputs**2 + outputs
+
+    factors = 2 * (layer(3, 64) + layer(64, 64) + layer(64, 1)) + 2 + 3
+    assert int(rows["PPOKFAC"][5]) == 4 * (factors + params)
