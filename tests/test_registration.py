@@ -100,3 +100,54 @@ def test_unbatched_inputs_count_as_one_sample():
         ((twin_a, twin_g),) = twin_opt.factors.values()
         torch.testing.assert_close(a.value, twin_a.value)
         torch.testing.assert_close(g.value, twin_g.value)
+
+
+class _Affine(nn.Module):
+    """A layer that no helper knows: y = x Wᵀ + b, as nn.Linear computes it, from its own module type."""
+
+    def __init__(self, in_features: int, out_features: int) -> None:
+        super().__init__()
+        reference = nn.Linear(in_features, out_features)
+        self.in_features, self.out_features = in_features, out_features
+        self.weight, self.bias = reference.weight, reference.bias
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.nn.functional.linear(x, self.weight, self.bias)
+
+
+def _one_step(model: nn.Module, x: torch.Tensor) -> KFACOptimizer:
+    opt = KFACOptimizer(model, lr=0.1, kl_clip=None, momentum=0.0)
+    with opt.record_curvature():
+        out = model(x)
+        (0.5 * (out - torch.randn_like(out, generator=torch.Generator().manual_seed(1))) ** 2).sum(1).mean().backward()
+    opt.step()
+    return opt
+
+
+def test_a_layer_type_registered_with_a_helper_gets_kronecker_factors(monkeypatch):
+    """A new layer type is one registration: the layer then gets the factors and the step an nn.Linear with the
+    same weights gets; unregistered, its weight and bias are free parameters."""
+    monkeypatch.setattr(layers, "_LAYER_HELPERS", dict(layers._LAYER_HELPERS))  # the registry as it was, afterwards
+    torch.manual_seed(0)
+    affine = _Affine(5, 3)
+    linear = nn.Linear(5, 3)
+    with torch.no_grad():
+        linear.weight.copy_(affine.weight)
+        linear.bias.copy_(affine.bias)
+    x = torch.randn(32, 5)
+    unregistered = KFACOptimizer(copy.deepcopy(affine))
+    assert [h.a_dim for h in unregistered.registration.helpers] == [1, 1]  # two free parameters
+
+    from sb3_kfac.kfac import register_layer_helper
+
+    register_layer_helper(_Affine, layers.LinearHelper)
+    mine, theirs = _one_step(affine, x), _one_step(linear, x)
+    (name,) = mine.factors
+    for factor, reference in zip(mine.factors[name], theirs.factors["Linear"]):
+        torch.testing.assert_close(factor.value, reference.value)
+    torch.testing.assert_close(affine.weight, linear.weight)
+    torch.testing.assert_close(affine.bias, linear.bias)
+    with pytest.raises(TypeError, match="invalid helper_type=.*allowed: a subclass of ModuleHelper"):
+        register_layer_helper(_Affine, layers.FreeParameterHelper)
+    with pytest.raises(TypeError, match="invalid module_type=.*allowed: a subclass of nn.Module"):
+        register_layer_helper(int, layers.LinearHelper)

@@ -8,6 +8,11 @@ A layer helper knows three things about one block of parameters:
 * how the block's tensors map to the matrix W̄ of shape (dim G, dim A) that the preconditioner acts on.
 
 The bias is a homogeneous coordinate: W̄ = [W b] and ā = [a; 1].
+
+Which helper a module gets is an open registry, as in kfac-pytorch: :func:`register_layer_helper` maps a module
+type (and its subclasses) to a :class:`ModuleHelper` subclass, so that a new kind of layer is one new helper and
+one registration. ``nn.Linear`` and ``nn.Conv2d`` are registered here; a module of no registered type gets
+free-parameter Fisher blocks.
 """
 
 from __future__ import annotations
@@ -79,6 +84,11 @@ class ModuleHelper(LayerHelper):
         out[dim, dim] = rows.shape[0]
         return out
 
+    @classmethod
+    def unsupported(cls, module: nn.Module) -> str | None:
+        """Why this helper cannot factor ``module`` (it then gets free-parameter blocks), or None if it can."""
+        return None
+
     @abstractmethod
     def a_statistic(self, inputs: Tensor) -> tuple[Tensor, int]:
         """Sum of ā āᵀ over all rows (samples, and positions for weight sharing) and the number of rows."""
@@ -131,6 +141,14 @@ class Conv2dHelper(ModuleHelper):
         kernel_h, kernel_w = module.kernel_size
         self.g_dim = module.out_channels
         self.a_dim = module.in_channels * kernel_h * kernel_w + int(self.has_bias)
+
+    @classmethod
+    def unsupported(cls, module: nn.Module) -> str | None:
+        assert isinstance(module, nn.Conv2d)
+        # unfold cannot pad asymmetrically, as 'same' may
+        if module.groups == 1 and module.padding_mode == "zeros" and module.padding != "same":
+            return None
+        return "groups > 1, a non-zero padding mode and padding='same' have no Kronecker factors here"
 
     def _batched(self, tensor: Tensor) -> Tensor:
         return tensor.unsqueeze(0) if tensor.dim() == 3 else tensor  # (C, H, W): one sample
@@ -186,15 +204,40 @@ class FreeParameterHelper(LayerHelper):
         return rows.T @ rows, rows.shape[0]
 
 
-def module_helper(name: str, module: nn.Module, params: Sequence[nn.Parameter]) -> ModuleHelper | None:
-    """The helper for a supported layer, or None when K-FAC's factorization does not apply to it."""
-    if isinstance(module, nn.Linear):
-        return LinearHelper(name, module, params)
-    if (
-        isinstance(module, nn.Conv2d)
-        and module.groups == 1
-        and module.padding_mode == "zeros"
-        and module.padding != "same"  # 'same' may pad asymmetrically, which unfold cannot
-    ):
-        return Conv2dHelper(name, module, params)
+_LAYER_HELPERS: dict[type[nn.Module], type[ModuleHelper]] = {}
+
+
+def register_layer_helper(module_type: type[nn.Module], helper_type: type[ModuleHelper]) -> None:
+    """Give modules of ``module_type``, and of its subclasses, Kronecker factors computed by ``helper_type``.
+
+    The registration of the most derived type wins (a subclass may have a helper of its own); registering a
+    type again replaces its helper. It applies to optimizers built afterwards.
+
+    :param module_type: a subclass of ``nn.Module`` with a ``weight`` (and optionally a ``bias``) parameter
+    :param helper_type: a subclass of :class:`ModuleHelper`, constructed as ``helper_type(name, module, params)``
+    """
+    if not (isinstance(module_type, type) and issubclass(module_type, nn.Module)):
+        raise TypeError(f"register_layer_helper: invalid module_type={module_type!r}; allowed: a subclass of nn.Module")
+    if not (isinstance(helper_type, type) and issubclass(helper_type, ModuleHelper)):
+        raise TypeError(f"register_layer_helper: invalid helper_type={helper_type!r}; allowed: a subclass of ModuleHelper")
+    _LAYER_HELPERS[module_type] = helper_type
+
+
+def layer_helper_type(module: nn.Module) -> type[ModuleHelper] | None:
+    """The helper registered for ``module``'s type or its nearest registered base class, or None."""
+    for cls in type(module).__mro__:
+        if cls in _LAYER_HELPERS:
+            return _LAYER_HELPERS[cls]
     return None
+
+
+def module_helper(name: str, module: nn.Module, params: Sequence[nn.Parameter]) -> ModuleHelper | None:
+    """The helper for a layer of a registered type that it supports, or None (free-parameter blocks then)."""
+    helper_type = layer_helper_type(module)
+    if helper_type is None or helper_type.unsupported(module) is not None:
+        return None
+    return helper_type(name, module, params)
+
+
+register_layer_helper(nn.Linear, LinearHelper)
+register_layer_helper(nn.Conv2d, Conv2dHelper)

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from torch import nn
 
-from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper, module_helper
+from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper, layer_helper_type, module_helper
 
 # K-FAC as implemented here assumes every use of a weight sees independent inputs: recurrent cells reuse
 # their weights across time steps, for which the factorization is not defined.
@@ -49,7 +49,7 @@ def register(model: nn.Module, max_dense_dim: int, params: Iterable[nn.Parameter
         own = [p for p in module.parameters(recurse=False) if p.requires_grad]
         if owned is not None:
             mine = [p for p in own if id(p) in owned]
-            if mine and len(mine) < len(own) and isinstance(module, (nn.Linear, nn.Conv2d)):
+            if mine and len(mine) < len(own) and layer_helper_type(module) is not None:
                 raise ValueError(
                     f"KFACOptimizer: params holds part of {type(module).__name__} '{name}' (allowed: all of a layer's "
                     "trainable parameters or none, since weight and bias share one Kronecker-factored block)"
@@ -67,13 +67,13 @@ def register(model: nn.Module, max_dense_dim: int, params: Iterable[nn.Parameter
         if helper is not None:
             registration.module_helpers.append(helper)
             claimed.update(id(p) for p in layer_params)
-        elif isinstance(module, (nn.Linear, nn.Conv2d)):
+        elif (helper_type := layer_helper_type(module)) is not None:
             reason = (
                 "its weight is shared with another module"
                 if shared
                 else "its weight is frozen"
                 if not (isinstance(weight, nn.Parameter) and weight.requires_grad)
-                else "groups > 1, a non-zero padding mode and padding='same' have no Kronecker factors here"
+                else helper_type.unsupported(module)
             )
             warnings.warn(
                 f"KFACOptimizer: {type(module).__name__} '{name}' gets free-parameter Fisher blocks: {reason}.",
