@@ -7,7 +7,12 @@ hit both; only ``train()`` is timed (rollouts excluded). ACKTR (1 K-FAC update p
 and ACKTR run twice: at their defaults (the critic fitted apart, 5 K-FAC steps per batch) and with
 ``report_settings()`` (the report's joint critic).
 
+The ``-f64`` settings decompose every factor in float64 (``float32_eigh_dim=None``), the optimizer's behaviour
+before that option: on wide networks the two show what float32 eigendecompositions save.
+
     python benchmarks/bench_train_time.py [--iterations 20] [--env Hopper-v5]
+    python benchmarks/bench_train_time.py --env Humanoid-v5 --net-arch 256 256 --iterations 8 \
+        --settings PPOKFAC PPOKFAC-f64 PPOKFAC-report PPOKFAC-report-f64 PPOSGD
 """
 
 from __future__ import annotations
@@ -17,12 +22,33 @@ import os
 import platform
 import statistics
 import time
+from typing import Any
 
 import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
+
+
+def _float64_eigh(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The same settings with every factor eigendecomposed in float64 (the actor's and the critic's optimizer)."""
+    changed = {**kwargs, "kfac_kwargs": {**kwargs.get("kfac_kwargs", {}), "float32_eigh_dim": None}}
+    if kwargs.get("critic_fit", "auto") != "joint":
+        changed["critic_kfac_kwargs"] = {**kwargs.get("critic_kfac_kwargs", {}), "float32_eigh_dim": None}
+    return changed
+
+
+SETTINGS: dict[str, tuple[type, dict[str, Any]]] = {
+    "PPOKFAC": (PPOKFAC, {}),
+    "PPOKFAC-f64": (PPOKFAC, _float64_eigh({})),
+    "PPOKFAC-report": (PPOKFAC, report_settings()),
+    "PPOKFAC-report-f64": (PPOKFAC, _float64_eigh(report_settings())),
+    "PPOSGD": (PPOSGD, {}),
+    "ACKTR": (ACKTR, {}),
+    "ACKTR-report": (ACKTR, report_settings()),
+}
+DEFAULT_SETTINGS = ("PPOKFAC", "PPOKFAC-report", "PPOSGD", "ACKTR", "ACKTR-report")
 
 
 def cpu_name() -> str:
@@ -56,20 +82,19 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=2, help="untimed iterations first")
     parser.add_argument("--env", default="Hopper-v5")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--net-arch", type=int, nargs="+", default=None, help="hidden sizes of actor and critic")
+    parser.add_argument("--settings", nargs="+", default=list(DEFAULT_SETTINGS), choices=sorted(SETTINGS))
     args = parser.parse_args()
+    if "PPOSGD" not in args.settings:
+        parser.error("--settings must include PPOSGD, the reference of the ratios")
     torch.set_num_threads(1)
 
     models = {}
-    settings = {
-        "PPOKFAC": (PPOKFAC, {}),
-        "PPOKFAC-report": (PPOKFAC, report_settings()),
-        "PPOSGD": (PPOSGD, {}),
-        "ACKTR": (ACKTR, {}),
-        "ACKTR-report": (ACKTR, report_settings()),
-    }
-    for name, (cls, kwargs) in settings.items():
+    arch = {} if args.net_arch is None else {"policy_kwargs": dict(net_arch=dict(pi=args.net_arch, vf=args.net_arch))}
+    for name in args.settings:
+        cls, kwargs = SETTINGS[name]
         env = VecNormalize(make_vec_env(args.env, n_envs=1, seed=args.seed))
-        models[name] = cls("MlpPolicy", env, seed=args.seed, **kwargs)
+        models[name] = cls("MlpPolicy", env, seed=args.seed, **kwargs, **arch)
     times = {name: timed_train(model) for name, model in models.items()}
     for i in range(args.warmup + args.iterations):
         for model in models.values():
@@ -82,20 +107,23 @@ def main() -> None:
     print(f"{args.env}, 2048 steps per iteration, {args.iterations} timed iterations after {args.warmup} warm-up ones")
     updates = {
         "PPOKFAC": "2 + 5 critic K-FAC steps",
+        "PPOKFAC-f64": "2 + 5 critic K-FAC steps",
         "PPOKFAC-report": "2 joint K-FAC steps",
+        "PPOKFAC-report-f64": "2 joint K-FAC steps",
         "PPOSGD": "320 Adam steps on 64",
         "ACKTR": "1 + 5 critic K-FAC steps",
         "ACKTR-report": "1 joint K-FAC step",
     }
     medians = {name: statistics.median(series) for name, series in times.items()}
-    print(f"{'algorithm':<15} {'updates per iteration':<26} {'train() median':>15} {'min':>9} {'max':>9} {'total':>9}")
+    print(f"{'algorithm':<19} {'updates per iteration':<26} {'train() median':>15} {'min':>9} {'max':>9} {'total':>9}")
     for name, series in times.items():
         print(
-            f"{name:<15} {updates[name]:<26} {1e3 * medians[name]:>12.1f} ms {1e3 * min(series):>6.1f} ms "
+            f"{name:<19} {updates[name]:<26} {1e3 * medians[name]:>12.1f} ms {1e3 * min(series):>6.1f} ms "
             f"{1e3 * max(series):>6.1f} ms {sum(series):>7.2f} s"
         )
-    for name in ("PPOKFAC", "PPOKFAC-report", "ACKTR", "ACKTR-report"):
-        print(f"ratio {name}/PPOSGD (medians): {medians[name] / medians['PPOSGD']:.3f}")
+    for name in medians:
+        if name != "PPOSGD":
+            print(f"ratio {name}/PPOSGD (medians): {medians[name] / medians['PPOSGD']:.3f}")
 
 
 if __name__ == "__main__":
