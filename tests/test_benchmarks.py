@@ -497,3 +497,20 @@ def test_the_end_to_end_benchmark_counts_each_optimizer_s_state():
 
     factors = 2 * (layer(3, 64) + layer(64, 64) + layer(64, 1)) + 2 + 3
     assert int(rows["PPOKFAC"][5]) == 4 * (factors + params)
+
+
+def test_the_train_time_benchmark_s_float64_contenders_decompose_every_factor_in_float64():
+    bench = _module("bench_train_time")
+    from sb3_kfac import PPOKFAC
+
+    for name in ("PPOKFAC-f64", "PPOKFAC-report-f64"):
+        cls, kwargs = bench.SETTINGS[name]
+        model = cls("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+        optimizers = [model.kfac_optimizer] + ([model.critic_optimizer] if model.critic_fit == "kfac" else [])
+        assert cls is PPOKFAC and all(opt.float32_eigh_dim is None for opt in optimizers)
+        assert (model.critic_fit == "joint") == (name == "PPOKFAC-report-f64")
+    command = [sys.executable, str(BENCHMARKS / "bench_train_time.py"), "--env", "Pendulum-v1", "--iterations", "1"]
+    command += ["--warmup", "1", "--settings", "PPOKFAC", "PPOKFAC-f64", "PPOSGD"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-4000:]
+    assert "ratio PPOKFAC/PPOSGD" in done.stdout and "ratio PPOKFAC-f64/PPOSGD" in done.stdout
