@@ -8,11 +8,12 @@ and ACKTR run twice: at their defaults (the critic fitted apart, 5 K-FAC steps p
 ``report_settings()`` (the report's joint critic).
 
 The ``-f64`` settings decompose every factor in float64 (``float32_eigh_dim=None``), the optimizer's behaviour
-before that option: on wide networks the two show what float32 eigendecompositions save.
+before that option, and the ``-async`` ones in a background thread (``eigh_async=True``), which has a core of
+its own only where the machine is otherwise idle: on wide networks they show what each saves.
 
     python benchmarks/bench_train_time.py [--iterations 20] [--env Hopper-v5]
     python benchmarks/bench_train_time.py --env Humanoid-v5 --net-arch 256 256 --iterations 8 \
-        --settings PPOKFAC PPOKFAC-f64 PPOKFAC-report PPOKFAC-report-f64 PPOSGD
+        --settings PPOKFAC PPOKFAC-f64 PPOKFAC-async PPOKFAC-report PPOKFAC-report-f64 PPOKFAC-report-async PPOSGD
 """
 
 from __future__ import annotations
@@ -31,19 +32,21 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
 
 
-def _float64_eigh(kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The same settings with every factor eigendecomposed in float64 (the actor's and the critic's optimizer)."""
-    changed = {**kwargs, "kfac_kwargs": {**kwargs.get("kfac_kwargs", {}), "float32_eigh_dim": None}}
+def _both_optimizers(kwargs: dict[str, Any], **setting: Any) -> dict[str, Any]:
+    """The same settings with ``setting`` in the actor's K-FAC optimizer and, fitted apart, the critic's."""
+    changed = {**kwargs, "kfac_kwargs": {**kwargs.get("kfac_kwargs", {}), **setting}}
     if kwargs.get("critic_fit", "auto") != "joint":
-        changed["critic_kfac_kwargs"] = {**kwargs.get("critic_kfac_kwargs", {}), "float32_eigh_dim": None}
+        changed["critic_kfac_kwargs"] = {**kwargs.get("critic_kfac_kwargs", {}), **setting}
     return changed
 
 
 SETTINGS: dict[str, tuple[type, dict[str, Any]]] = {
     "PPOKFAC": (PPOKFAC, {}),
-    "PPOKFAC-f64": (PPOKFAC, _float64_eigh({})),
+    "PPOKFAC-f64": (PPOKFAC, _both_optimizers({}, float32_eigh_dim=None)),
     "PPOKFAC-report": (PPOKFAC, report_settings()),
-    "PPOKFAC-report-f64": (PPOKFAC, _float64_eigh(report_settings())),
+    "PPOKFAC-report-f64": (PPOKFAC, _both_optimizers(report_settings(), float32_eigh_dim=None)),
+    "PPOKFAC-async": (PPOKFAC, _both_optimizers({}, eigh_async=True)),
+    "PPOKFAC-report-async": (PPOKFAC, _both_optimizers(report_settings(), eigh_async=True)),
     "PPOSGD": (PPOSGD, {}),
     "ACKTR": (ACKTR, {}),
     "ACKTR-report": (ACKTR, report_settings()),
@@ -110,6 +113,8 @@ def main() -> None:
         "PPOKFAC-f64": "2 + 5 critic K-FAC steps",
         "PPOKFAC-report": "2 joint K-FAC steps",
         "PPOKFAC-report-f64": "2 joint K-FAC steps",
+        "PPOKFAC-async": "2 + 5 critic K-FAC steps",
+        "PPOKFAC-report-async": "2 joint K-FAC steps",
         "PPOSGD": "320 Adam steps on 64",
         "ACKTR": "1 + 5 critic K-FAC steps",
         "ACKTR-report": "1 joint K-FAC step",

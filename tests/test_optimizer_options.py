@@ -201,3 +201,97 @@ def test_wide_factors_are_decomposed_in_float32_within_a_stated_accuracy_of_the_
     assert exact_error < (5e-5 if dtype == torch.float32 else 1e-9)
     if dtype == torch.float32:
         assert exact_error < error  # float64 is the closer one: the check could fail
+
+
+def _async_run(steps: int, resume_at: int | None = None, drop_pending: bool = False) -> list[list[torch.Tensor]]:
+    """Weight matrices after each of ``steps`` steps with ``eigh_async=True`` and ``inv_update_freq=2``; at
+    ``resume_at`` the optimizer is replaced by a new one loaded from its state dict."""
+    torch.manual_seed(0)
+    model = make_mlp()
+    kwargs = dict(lr=0.3, momentum=0.5, stat_decay=0.8, damping=1e-2, kl_clip=None, inv_update_freq=2, eigh_async=True)
+    opt = KFACOptimizer(model, **kwargs)
+    after = []
+    for step in range(steps):
+        if step == resume_at:
+            state = opt.state_dict()
+            if drop_pending:
+                state["kfac"]["pending_decompositions"] = None
+            opt = KFACOptimizer(model, **kwargs)
+            opt.load_state_dict(state)
+        x, targets = torch.randn(16, 4), torch.randn(16, 3)
+        with opt.record_curvature():
+            out = model(x)
+            fisher_losses(out, targets).mean().backward(retain_graph=True)
+        opt.zero_grad()
+        (out**3).mean().backward()
+        opt.step()
+        after.append([weight_matrix(model[0]).detach().clone(), weight_matrix(model[-1]).detach().clone()])
+    return after
+
+
+def test_eigh_async_steps_with_the_eigenbases_of_the_previous_refresh():
+    """With eigh_async, steps [2j, 2j + 2) of inv_update_freq = 2 use the factors of step 2(j − 1) (step 0's for
+    j = 0): the dense solve with those factors, every step."""
+    torch.manual_seed(0)
+    model = make_mlp()
+    lr, damping, decay, momentum = 0.3, 1e-2, 0.8, 0.5
+    opt = KFACOptimizer(
+        model, lr=lr, momentum=momentum, stat_decay=decay, damping=damping, kl_clip=None, inv_update_freq=2, eigh_async=True
+    )
+    layers = [model[0], model[-1]]
+    running: list[list[torch.Tensor]] = []
+    at_refresh: dict[int, list[list[torch.Tensor]]] = {}
+    buffers: list[torch.Tensor | None] = [None, None]
+    for step in range(7):
+        x, targets = torch.randn(16, 4), torch.randn(16, 3)
+        for i, (inputs, grads) in enumerate(oracle_rows(model, x, targets)):
+            a_new, g_new = kfac_factors(inputs, grads)
+            if step == 0:
+                running.append([a_new, g_new])
+            else:
+                running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+        if step % 2 == 0:
+            at_refresh[step] = [[a.clone(), g.clone()] for a, g in running]
+        frozen = at_refresh[max(0, step - step % 2 - 2)]
+        with opt.record_curvature():
+            out = model(x)
+            fisher_losses(out, targets).mean().backward(retain_graph=True)
+        opt.zero_grad()
+        (out**3).mean().backward()
+        grads = [grad_matrix(layer) for layer in layers]
+        before = [weight_matrix(layer).detach().clone() for layer in layers]
+        expected = []
+        for i, ((a, g), grad) in enumerate(zip(frozen, grads)):
+            direction = damped_kron_solve(a, g, grad, damping)
+            buffers[i] = direction if buffers[i] is None else momentum * buffers[i] + direction
+            expected.append(before[i] - lr * buffers[i])
+        opt.step()
+        for i, layer in enumerate(layers):
+            torch.testing.assert_close(weight_matrix(layer).detach(), expected[i], rtol=1e-9, atol=1e-11)
+
+
+def test_eigh_async_resumes_from_a_state_dict_as_if_never_interrupted():
+    """The decompositions in flight travel in the state dict: the steps after a reload at an odd step (between two
+    refreshes) and at an even one (a refresh) are those, bit for bit, of the run that went on."""
+    straight = _async_run(7)
+    for resume_at in (3, 4):
+        for mine, theirs in zip(_async_run(7, resume_at=resume_at), straight):
+            for a, b in zip(mine, theirs):
+                torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # the check can fail: resumed without the decompositions in flight, the run parts from the one that went on
+    resumed = _async_run(7, resume_at=3, drop_pending=True)
+    assert not torch.equal(resumed[-1][0], straight[-1][0])
+
+
+def test_eigh_async_with_factors_assigned_to_processes_is_refused():
+    from types import SimpleNamespace
+
+    for mode, refused in (("assigned", True), ("everywhere", False)):
+        distributed = SimpleNamespace(decompose_mode=mode)
+        if refused:
+            with pytest.raises(ValueError, match="invalid eigh_async=True with DataParallel\\(decompose='assigned'\\)"):
+                KFACOptimizer(make_mlp(), eigh_async=True, distributed=distributed)  # type: ignore[arg-type]
+        else:
+            KFACOptimizer(make_mlp(), eigh_async=True, distributed=distributed)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="invalid eigh_async='yes'; allowed: True or False"):
+        KFACOptimizer(make_mlp(), eigh_async="yes")  # type: ignore[arg-type]

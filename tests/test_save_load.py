@@ -41,10 +41,23 @@ def assert_same_tensors(a, b):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
-def test_round_trip_restores_kfac_state_and_continues_identically(algo, device, tmp_path):
-    model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, device=device, kfac_kwargs=dict(inv_update_freq=3))
+@pytest.mark.parametrize("algo, eigh_async", [(PPOKFAC, False), (ACKTR, False), (PPOKFAC, True)])
+def test_round_trip_restores_kfac_state_and_continues_identically(algo, eigh_async, device, tmp_path):
+    """With eigh_async the decompositions in flight, of the actor's and the critic's optimizer, are in the zip."""
+    kfac_kwargs = dict(inv_update_freq=3, eigh_async=eigh_async)
+    critic_kfac_kwargs = dict(eigh_async=eigh_async)
+    model = algo(
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=128,
+        seed=0,
+        device=device,
+        kfac_kwargs=kfac_kwargs,
+        critic_kfac_kwargs=critic_kfac_kwargs,
+    )
     model.learn(4 * 128)  # 4 steps (PPOKFAC: 8) with eigenbases every 3: stale ones are in use
+    pending = model.kfac_optimizer.state_dict()["kfac"]["pending_decompositions"]
+    assert (pending is not None) == eigh_async  # decompositions in flight to save
     assert model.policy.optimizer.param_groups[0]["lr"] != 0.03  # adapted
     model.save(tmp_path / "model.zip")
     loaded = algo.load(tmp_path / "model.zip", device=device)
@@ -63,6 +76,9 @@ def test_round_trip_restores_kfac_state_and_continues_identically(algo, device, 
         m.train()
     assert_same_tensors(model.policy.state_dict(), loaded.policy.state_dict())
     assert_same_tensors(kfac_state(model), kfac_state(loaded))
+    for m in (model, loaded):
+        assert m.kfac_optimizer.eigh_async == m.critic_optimizer.eigh_async == eigh_async
+    assert_same_tensors(model.critic_optimizer.state_dict(), loaded.critic_optimizer.state_dict())
 
 
 def test_learning_continues_after_load_with_the_adapted_rate(tmp_path):

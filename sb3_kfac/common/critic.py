@@ -49,6 +49,7 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     inv_update_freq=2,
     max_dense_dim=1024,
     float32_eigh_dim=256,
+    eigh_async=False,
     free_curvature="exact",
 )
 

@@ -77,6 +77,7 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     inv_update_freq=2,
     max_dense_dim=1024,
     float32_eigh_dim=256,
+    eigh_async=False,
     dampening=0.0,
     free_curvature="damping",
     weight_decay_mode="gradient",
@@ -466,13 +467,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if legacy:  # the settings 0.2.0 had and did not save, so that the model reports (and saves) what it runs
             model.kfac_kwargs = {**LEGACY_KFAC_SETTINGS, **model.kfac_kwargs}
             model.adaptive_lr_kwargs = {**LEGACY_ADAPTIVE_LR_SETTINGS, **model.adaptive_lr_kwargs}
-        # saved before float32_eigh_dim existed (up to 0.4.0): its optimizers' state restored float64 throughout, as
-        # the model was trained, and the settings say so
+        # saved before these settings existed (up to 0.4.0): the optimizers run with what their state restored (float64
+        # eigendecompositions) or the constructor's default, and the settings say so
         optimizers = {"kfac_kwargs": model.kfac_optimizer, "critic_kfac_kwargs": model.critic_optimizer}
         for name, optimizer in optimizers.items():
             saved = getattr(model, name, None)
-            if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict) and "float32_eigh_dim" not in saved:
-                setattr(model, name, {**saved, "float32_eigh_dim": optimizer.float32_eigh_dim})
+            if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict):
+                missing = {key: getattr(optimizer, key) for key in _SETTINGS_SINCE_0_4 if key not in saved}
+                setattr(model, name, {**saved, **missing})
         model._apply_loaded_settings(given)
         return model
 
@@ -683,11 +685,20 @@ def _contains(callback: object, kind: type[BaseCallback]) -> bool:
     return isinstance(callback, list) and any(_contains(c, kind) for c in callback)
 
 
+# KFACOptimizer settings that zips of sb3_kfac 0.4.0 and before do not have
+_SETTINGS_SINCE_0_4 = ("float32_eigh_dim", "eigh_async")
 # load()'s keywords that _apply_loaded_settings writes into the loaded optimizers
 _LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 _GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
-_ATTRIBUTE_SETTINGS = ("stat_decay", "inv_update_freq", "free_curvature", "weight_decay_mode", "float32_eigh_dim")
+_ATTRIBUTE_SETTINGS = (
+    "stat_decay",
+    "inv_update_freq",
+    "free_curvature",
+    "weight_decay_mode",
+    "float32_eigh_dim",
+    "eigh_async",
+)
 
 
 _LIBRARIES = (str(pathlib.Path(__file__).resolve().parents[1]), str(pathlib.Path(stable_baselines3.__file__).resolve().parent))

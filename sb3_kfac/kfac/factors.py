@@ -54,31 +54,40 @@ class Factor:
             self.value.mul_(decay).add_(new.to(self.value.device), alpha=1.0 - decay)
 
     def decompose(self) -> bool:
-        """Refresh the eigendecomposition from the current running average.
+        """Refresh the eigendecomposition from the current running average (:meth:`decomposition_of` it).
 
-        Done in ``eigh_dtype`` (or the factor's own precision, if higher) on the symmetrized factor, eigenvalues
-        clamped at zero (the factor is PSD; negative values are round-off). Returns False, keeping the last good
-        decomposition, when the factor is not finite or ``torch.linalg.eigh`` fails.
+        Returns False, keeping the last good decomposition, when the factor is not finite or the eigensolver fails.
         """
         if self.value is None:
             return False
-        if not bool(torch.isfinite(self.value).all()):
+        result = self.decomposition_of(self.value)
+        if result is None:
             return False
+        self.set_decomposition(*result)
+        return True
+
+    def decomposition_of(self, value: Tensor) -> tuple[Tensor, Tensor | None] | None:
+        """The eigenvalues and eigenvectors (None for a diagonal factor) of ``value``, a value of this factor.
+
+        Done in ``eigh_dtype`` (or the value's own precision, if higher) on the symmetrized matrix, eigenvalues
+        clamped at zero (the factor is PSD; negative values are round-off), returned in the value's dtype. None
+        when the value is not finite or ``torch.linalg.eigh`` fails. Reads nothing of the factor but its settings,
+        so that it can run on a snapshot in another thread.
+        """
+        if not bool(torch.isfinite(value).all()):
+            return None
         if self.diagonal:
-            self.eigvals = self.value.clamp(min=0.0)
-            return True
-        matrix = self.value.to(torch.promote_types(self.eigh_dtype, self.value.dtype))
+            return value.clamp(min=0.0), None
+        matrix = value.to(torch.promote_types(self.eigh_dtype, value.dtype))
         matrix = 0.5 * (matrix + matrix.T)
         try:
             eigvals, eigvecs = torch.linalg.eigh(matrix)
         except RuntimeError:  # torch raises torch.linalg.LinAlgError, a RuntimeError, on non-convergence
-            return False
+            return None
         if not (bool(torch.isfinite(eigvals).all()) and bool(torch.isfinite(eigvecs).all())):
-            return False
-        self.eigvals = eigvals.clamp(min=0.0).to(self.value.dtype)
+            return None
         # row-major, as a decomposition received from another process is: a product's rounding depends on the layout
-        self.eigvecs = eigvecs.to(self.value.dtype).contiguous()
-        return True
+        return eigvals.clamp(min=0.0).to(value.dtype), eigvecs.to(value.dtype).contiguous()
 
     def set_decomposition(self, eigvals: Tensor, eigvecs: Tensor | None) -> None:
         """Take an eigendecomposition computed elsewhere (by another process of a data-parallel optimizer)."""

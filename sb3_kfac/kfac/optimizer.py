@@ -21,6 +21,7 @@ import logging
 import math
 import weakref
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -221,6 +222,41 @@ class _ForwardHook:
         return (_ForwardHook, (None,))
 
 
+Decompositions = dict[tuple[str, int], tuple[Tensor, Tensor | None] | None]  # (block, 0 = A / 1 = G) -> result
+
+
+class _BackgroundDecompositions:
+    """Eigendecompositions of snapshots of the factors, computed in a background thread between two refreshes.
+
+    ``submit`` hands over copies of the factor values due at one refresh; ``take`` waits for their
+    decompositions at the next. Only copies cross the thread boundary, and the results are installed by the
+    caller's thread, so what a step uses depends on the step count alone, never on the timing of the thread.
+    """
+
+    def __init__(self, results: Decompositions | None = None) -> None:
+        self._executor: ThreadPoolExecutor | None = None
+        self._pending: Future[Decompositions] | None = None
+        self._results = results
+
+    def submit(self, jobs: list[tuple[tuple[str, int], Factor, Tensor]]) -> None:
+        self.take()  # at most one batch in flight
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kfac-eigh")
+        self._pending = self._executor.submit(lambda: {key: factor.decomposition_of(value) for key, factor, value in jobs})
+
+    def take(self) -> Decompositions | None:
+        """The results of the last ``submit`` (waiting for them), once; None if there are none."""
+        if self._pending is not None:
+            self._results, self._pending = self._pending.result(), None
+        results, self._results = self._results, None
+        return results
+
+    def peek(self) -> Decompositions | None:
+        """The results of the last ``submit`` (waiting for them), kept for ``take``: what a state dict saves."""
+        self._results = self.take()
+        return self._results
+
+
 class KFACOptimizer(Optimizer):
     """Kronecker-factored approximate natural gradient (K-FAC) with a KL trust region.
 
@@ -242,6 +278,13 @@ class KFACOptimizer(Optimizer):
         float64's by about float32's precision times the damped factor's condition number: 3.3e-5 relative on
         a 300-input layer at damping 1e-2, where float32 statistics alone give 1.0e-5
         (``tests/test_optimizer_options.py``)
+    :param eigh_async: compute the eigendecompositions in a background thread, off the critical path (as the
+        ACKTR code's asynchronous K-FAC does): a refresh installs the decompositions of the factors as they were
+        at the previous refresh and hands the current ones to the thread, so the eigenbases lag one refresh
+        period (``inv_update_freq`` steps) behind the synchronous default. Deterministic: what a step uses
+        depends on the step count, not on the thread's timing. It saves time where a core is free for the
+        thread. With ``distributed``, every process then decomposes every factor (``DataParallel(decompose=
+        "everywhere")``)
     :param params: the parameters this optimizer owns, all from ``model`` (default: every trainable one):
         two optimizers over disjoint parts of one model (an actor and a critic) each precondition, and
         trust-region-scale, their own blocks. A layer's weight and bias go together.
@@ -272,6 +315,7 @@ class KFACOptimizer(Optimizer):
         inv_update_freq: int = 10,
         max_dense_dim: int = 1024,
         float32_eigh_dim: int | None = 256,
+        eigh_async: bool = False,
         params: Iterable[nn.Parameter] | None = None,
         dampening: float = 0.0,
         free_curvature: str = "exact",
@@ -296,6 +340,12 @@ class KFACOptimizer(Optimizer):
             "an int >= 1 or None",
         )
         _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
+        _check("eigh_async", eigh_async, isinstance(eigh_async, bool), "True or False")
+        if eigh_async and distributed is not None and distributed.decompose_mode != "everywhere":
+            raise ValueError(
+                "KFACOptimizer: invalid eigh_async=True with DataParallel(decompose="
+                f"{distributed.decompose_mode!r}); allowed: DataParallel(decompose='everywhere'), or eigh_async=False"
+            )
         _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
         _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
         if free_curvature == "damping":
@@ -329,6 +379,8 @@ class KFACOptimizer(Optimizer):
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
         self.float32_eigh_dim = float32_eigh_dim
+        self.eigh_async = eigh_async
+        self._background = _BackgroundDecompositions()
         self.distributed = distributed
         self.steps = 0
         self.skipped_steps = 0
@@ -547,6 +599,8 @@ class KFACOptimizer(Optimizer):
 
     def _refresh_eigenbases(self, helpers: list[LayerHelper]) -> bool:
         refresh = self.steps % self.inv_update_freq == 0
+        if self.eigh_async:
+            return self._refresh_in_background(helpers, refresh)
         due = [
             (helper.name, factor)
             for helper in helpers
@@ -559,6 +613,34 @@ class KFACOptimizer(Optimizer):
             if not ok:
                 self.eigh_failures += 1
                 logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", name)
+        return all(factor.decomposed for helper in helpers for factor in self.factors[helper.name])
+
+    def _refresh_in_background(self, helpers: list[LayerHelper], refresh: bool) -> bool:
+        """``eigh_async``: install the decompositions handed to the thread at the last refresh, hand it the current
+        factors. A factor without any decomposition yet (the first step) cannot wait a period: it is decomposed now."""
+        failed = [
+            helper.name
+            for helper in helpers
+            for factor in self.factors[helper.name]
+            if not factor.decomposed and factor.value is not None and not factor.decompose()
+        ]
+        if refresh:
+            for (name, which), result in (self._background.take() or {}).items():
+                if result is None:
+                    failed.append(name)
+                else:
+                    self.factors[name][which].set_decomposition(*result)
+            self._background.submit(
+                [
+                    ((helper.name, which), factor, factor.value.clone())
+                    for helper in helpers
+                    for which, factor in enumerate(self.factors[helper.name])
+                    if factor.value is not None
+                ]
+            )
+        for name in failed:
+            self.eigh_failures += 1
+            logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", name)
         return all(factor.decomposed for helper in helpers for factor in self.factors[helper.name])
 
     def _skip(self, reason: str) -> None:
@@ -580,6 +662,8 @@ class KFACOptimizer(Optimizer):
             "stat_decay": self.stat_decay,
             "inv_update_freq": self.inv_update_freq,
             "float32_eigh_dim": self.float32_eigh_dim,
+            # eigh_async: the decompositions in flight, which the next refresh installs
+            "pending_decompositions": _pending_state(self._background.peek()),
             "factors": {name: {"A": a.state_dict(), "G": g.state_dict()} for name, (a, g) in self.factors.items()},
         }
         return state
@@ -605,6 +689,39 @@ class KFACOptimizer(Optimizer):
             setattr(self, key, kfac[key])
         # a state saved before the setting existed was decomposed in float64 throughout
         self.float32_eigh_dim = kfac.get("float32_eigh_dim")
+        reference = self.param_groups[0]["params"][0]
+        self._background = _BackgroundDecompositions(
+            _pending_from_state(kfac.get("pending_decompositions"), reference.device, reference.dtype)
+        )
+
+
+_SIDES = ("A", "G")
+
+
+def _pending_state(results: Decompositions | None) -> dict[str, dict[str, Any]] | None:
+    """Decompositions in flight as a state-dict entry: block -> side -> [eigenvalues, eigenvectors] or None."""
+    if results is None:
+        return None
+    state: dict[str, dict[str, Any]] = {}
+    for (name, which), result in results.items():
+        state.setdefault(name, {})[_SIDES[which]] = None if result is None else list(result)
+    return state
+
+
+def _pending_from_state(
+    state: dict[str, dict[str, Any]] | None, device: torch.device, dtype: torch.dtype
+) -> Decompositions | None:
+    if state is None:
+        return None
+
+    def moved(tensor: Tensor | None) -> Tensor | None:
+        return None if tensor is None else tensor.to(device=device, dtype=dtype).clone()
+
+    return {
+        (name, _SIDES.index(side)): None if result is None else (moved(result[0]), moved(result[1]))  # type: ignore[misc]
+        for name, sides in state.items()
+        for side, result in sides.items()
+    }
 
 
 def _all_finite(groups: list[list[Tensor]]) -> list[bool]:

@@ -65,11 +65,10 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.01; the
         report's is 0.002, see :func:`~sb3_kfac.report_settings`), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
-    :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``:
-        defaults momentum 0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
-        max_dense_dim 1024, float32_eigh_dim 256, dampening 0, free_curvature "exact" (log_std preconditioned by
-        its exact Fisher block; "damping": by the damping alone, as the report's code does and ACKTR's default),
-        weight_decay_mode "gradient"
+    :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
+        0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
+        float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact Fisher
+        block; "damping": by the damping alone, as the report's code does and ACKTR's default), weight_decay_mode "gradient"
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
@@ -78,10 +77,10 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-4 for "adam")
     :param n_critic_epochs: the critic's passes over the rollout per update (None: 5 for "kfac", 10 for "adam")
     :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 64 for "adam")
-    :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"``
-        only): defaults momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay
-        3e-4, weight_decay_mode "damping", inv_update_freq 2, float32_eigh_dim 256 (the ACKTR code's value-function
-        optimizer, its weight decay in the damping rather than the loss)
+    :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"`` only): defaults
+        momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay 3e-4, weight_decay_mode "damping",
+        inv_update_freq 2, float32_eigh_dim 256, eigh_async False (the ACKTR code's value-function optimizer, its weight decay
+        in the damping rather than the loss)
     :param distributed: data-parallel training over torch.distributed (:doc:`/distributed`): False (one process),
         True (the default process group, initialized from torchrun's environment where needed) or a
         :class:`~sb3_kfac.common.distributed.Distributed`; not saved with the model
