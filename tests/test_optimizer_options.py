@@ -295,3 +295,82 @@ def test_eigh_async_with_factors_assigned_to_processes_is_refused():
             KFACOptimizer(make_mlp(), eigh_async=True, distributed=distributed)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="invalid eigh_async='yes'; allowed: True or False"):
         KFACOptimizer(make_mlp(), eigh_async="yes")  # type: ignore[arg-type]
+
+
+def _async_steps(opt: KFACOptimizer, model: nn.Sequential, steps: int, nan_at: int | None = None) -> None:
+    for step in range(steps):
+        x, targets = torch.randn(16, 4), torch.randn(16, 3)
+        with opt.record_curvature():
+            out = model(x)
+            fisher_losses(out, targets).mean().backward(retain_graph=True)
+        opt.zero_grad()
+        (out**3).mean().backward()
+        if step == nan_at:
+            model[0].weight.grad[0, 0] = float("nan")
+        opt.step()
+
+
+def test_an_error_in_the_background_thread_counts_as_failed_decompositions_and_training_goes_on(monkeypatch, caplog):
+    import threading
+
+    from sb3_kfac.kfac.factors import Factor
+
+    decomposition_of = Factor.decomposition_of
+
+    def failing_in_the_thread(self, value, eigh_dtype=None):
+        if threading.current_thread() is not threading.main_thread():
+            raise ValueError("injected")
+        return decomposition_of(self, value, eigh_dtype)
+
+    monkeypatch.setattr(Factor, "decomposition_of", failing_in_the_thread)
+    torch.manual_seed(0)
+    model = make_mlp()
+    opt = KFACOptimizer(model, kl_clip=None, inv_update_freq=1, eigh_async=True)
+    _async_steps(opt, model, 1)
+    before = {name: [f.eigvecs.clone() for f in pair] for name, pair in opt.factors.items()}
+    _async_steps(opt, model, 3)
+    assert opt.eigh_failures == 3 * 4  # each refresh after the first: the 2 factors of 2 layers
+    assert opt.steps == 4 and opt.skipped_steps == 0
+    for name, pair in opt.factors.items():  # the first, synchronous, decompositions stay in use
+        for factor, eigvecs in zip(pair, before[name]):
+            torch.testing.assert_close(factor.eigvecs, eigvecs, rtol=0, atol=0)
+    assert opt.state_dict()["kfac"]["pending_decompositions"] is not None  # saving works
+    assert "the background eigendecompositions failed" in caplog.text
+
+
+def test_eigh_async_switched_off_drops_what_is_in_flight_and_loads_across_modes():
+    torch.manual_seed(0)
+    model = make_mlp()
+    opt = KFACOptimizer(model, kl_clip=None, inv_update_freq=2, eigh_async=True)
+    _async_steps(opt, model, 3)
+    assert opt.state_dict()["kfac"]["pending_decompositions"] is not None
+    opt.eigh_async = False
+    assert opt.state_dict()["kfac"]["pending_decompositions"] is None
+    opt.eigh_async = True  # nothing stale comes back
+    assert opt.state_dict()["kfac"]["pending_decompositions"] is None
+    # a synchronous optimizer's state in an asynchronous one and the reverse: each goes on in its own mode
+    _async_steps(opt, model, 2)
+    synchronous = KFACOptimizer(model, kl_clip=None, inv_update_freq=2)
+    synchronous.load_state_dict(opt.state_dict())
+    assert synchronous.state_dict()["kfac"]["pending_decompositions"] is None
+    _async_steps(synchronous, model, 2)
+    asynchronous = KFACOptimizer(model, kl_clip=None, inv_update_freq=2, eigh_async=True)
+    asynchronous.load_state_dict(synchronous.state_dict())
+    _async_steps(asynchronous, model, 2)
+    assert asynchronous.steps == 9 and asynchronous.eigh_failures == 0
+
+
+def test_a_step_skipped_at_a_refresh_hands_nothing_to_the_thread():
+    """The retried refresh then installs nothing new and hands over the factors it steps from: the lag stays one
+    refresh period."""
+    torch.manual_seed(0)
+    model = make_mlp()
+    opt = KFACOptimizer(model, kl_clip=None, inv_update_freq=2, eigh_async=True)
+    _async_steps(opt, model, 2)
+    handed_over = opt._background.peek()  # step 0's factors, for step 2
+    _async_steps(opt, model, 1, nan_at=0)  # step 2, a refresh, skipped
+    assert opt.skipped_steps == 1 and opt.steps == 2
+    assert opt._background.peek() is None  # installed, and nothing new handed over
+    assert handed_over is not None
+    _async_steps(opt, model, 1)  # step 2 again
+    assert opt.steps == 3 and opt._background.peek() is not None

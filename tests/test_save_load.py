@@ -199,18 +199,20 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
 
 
-def test_a_model_saved_before_float32_eigh_dim_keeps_every_eigendecomposition_in_float64(tmp_path, monkeypatch):
+def test_a_model_saved_before_float32_eigh_dim_and_eigh_async_runs_as_it_was_trained(tmp_path, monkeypatch):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="kfac")
     assert model.kfac_optimizer.float32_eigh_dim == 256 and model.critic_optimizer.float32_eigh_dim == 256
     model.learn(64)
-    # what sb3_kfac 0.4.0 saved: no such key, in the settings or in the optimizers' state
+    # what sb3_kfac 0.4.0 saved: no such keys, in the settings or in the optimizers' state
     for name in ("kfac_kwargs", "critic_kfac_kwargs"):
         getattr(model, name).pop("float32_eigh_dim")
+        getattr(model, name).pop("eigh_async")
     state_dict = KFACOptimizer.state_dict
 
     def without_the_key(self):
         state = state_dict(self)
         state["kfac"].pop("float32_eigh_dim")
+        state["kfac"].pop("pending_decompositions")
         return state
 
     with monkeypatch.context() as patch:
@@ -219,6 +221,7 @@ def test_a_model_saved_before_float32_eigh_dim_keeps_every_eigendecomposition_in
     old = PPOKFAC.load(tmp_path / "old.zip")
     for optimizer, name in ((old.kfac_optimizer, "kfac_kwargs"), (old.critic_optimizer, "critic_kfac_kwargs")):
         assert optimizer.float32_eigh_dim is None and getattr(old, name)["float32_eigh_dim"] is None
+        assert optimizer.eigh_async is False and getattr(old, name)["eigh_async"] is False
         assert all(f.eigh_dtype == torch.float64 for pair in optimizer.factors.values() for f in pair)
     # given to load, a value takes effect in the factors
     wide = PPOKFAC.load(tmp_path / "old.zip", kfac_kwargs=dict(float32_eigh_dim=2))
@@ -296,3 +299,16 @@ def test_a_truncated_zip_is_named_as_such(kept, tmp_path):
     (tmp_path / "model.zip").write_bytes(whole[: int(len(whole) * kept)])
     with pytest.raises(ValueError, match="model.zip is not a whole zip file"):
         PPOKFAC.load(tmp_path / "model")  # SB3's naming: .zip added
+
+
+def test_eigh_async_given_to_a_loaded_data_parallel_model_needs_every_process_to_decompose(tmp_path):
+    """load(..., kfac_kwargs=dict(eigh_async=True)) on a model whose optimizer assigns factors to processes is
+    refused before any setting is written (a stand-in for the DataParallel of a torchrun process)."""
+    from types import SimpleNamespace
+
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
+    model.kfac_optimizer.distributed = SimpleNamespace(decompose_mode="assigned")
+    damping = model.kfac_optimizer.param_groups[0]["damping"]
+    with pytest.raises(ValueError, match="PPOKFAC: KFACOptimizer: invalid eigh_async=True with DataParallel"):
+        model._apply_loaded_settings({"kfac_kwargs": {"eigh_async": True, "damping": 0.5}})
+    assert model.kfac_optimizer.eigh_async is False and model.kfac_optimizer.param_groups[0]["damping"] == damping

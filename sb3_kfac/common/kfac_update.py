@@ -810,8 +810,8 @@ def _apply_kfac_settings(
     for key, value in changes.items():
         if key not in _GROUP_SETTINGS + _ATTRIBUTE_SETTINGS and value != current.get(key):
             _check(algorithm, f"{name} {key}", value, False, f"the saved {current.get(key)!r}, which shapes the saved state")
-    try:  # the optimizer's own checks, on a throwaway one
-        KFACOptimizer(torch.nn.Linear(1, 1), **merged)
+    try:  # the optimizer's own checks, on a throwaway one (its distributed setting too, which eigh_async depends on)
+        KFACOptimizer(torch.nn.Linear(1, 1), **merged, distributed=optimizer.distributed)
     except ValueError as error:
         raise ValueError(f"{algorithm}: {error}") from error
     for group in optimizer.param_groups:

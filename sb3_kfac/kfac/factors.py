@@ -66,19 +66,20 @@ class Factor:
         self.set_decomposition(*result)
         return True
 
-    def decomposition_of(self, value: Tensor) -> tuple[Tensor, Tensor | None] | None:
+    def decomposition_of(self, value: Tensor, eigh_dtype: torch.dtype | None = None) -> tuple[Tensor, Tensor | None] | None:
         """The eigenvalues and eigenvectors (None for a diagonal factor) of ``value``, a value of this factor.
 
-        Done in ``eigh_dtype`` (or the value's own precision, if higher) on the symmetrized matrix, eigenvalues
-        clamped at zero (the factor is PSD; negative values are round-off), returned in the value's dtype. None
-        when the value is not finite or ``torch.linalg.eigh`` fails. Reads nothing of the factor but its settings,
-        so that it can run on a snapshot in another thread.
+        Done in ``eigh_dtype`` (default: the factor's own) or the value's precision, if higher, on the symmetrized
+        matrix, eigenvalues clamped at zero (the factor is PSD; negative values are round-off), returned in the
+        value's dtype. None when the value is not finite or ``torch.linalg.eigh`` fails. Reads nothing of the
+        factor but whether it is diagonal (and, without ``eigh_dtype``, its precision), so that it can run on a
+        snapshot in another thread.
         """
         if not bool(torch.isfinite(value).all()):
             return None
         if self.diagonal:
             return value.clamp(min=0.0), None
-        matrix = value.to(torch.promote_types(self.eigh_dtype, value.dtype))
+        matrix = value.to(torch.promote_types(self.eigh_dtype if eigh_dtype is None else eigh_dtype, value.dtype))
         matrix = 0.5 * (matrix + matrix.T)
         try:
             eigvals, eigvecs = torch.linalg.eigh(matrix)

@@ -231,6 +231,11 @@ def layer_helper_type(module: nn.Module) -> type[ModuleHelper] | None:
     return None
 
 
+def registered_layer_types() -> str:
+    """The module types with a helper, by name, for messages."""
+    return ", ".join(sorted(t.__name__ for t in _LAYER_HELPERS))
+
+
 def module_helper(name: str, module: nn.Module, params: Sequence[nn.Parameter]) -> ModuleHelper | None:
     """The helper for a layer of a registered type that it supports, or None (free-parameter blocks then)."""
     helper_type = layer_helper_type(module)

@@ -235,21 +235,37 @@ class _BackgroundDecompositions:
 
     def __init__(self, results: Decompositions | None = None) -> None:
         self._executor: ThreadPoolExecutor | None = None
-        self._pending: Future[Decompositions] | None = None
+        self._pending: tuple[Future[Decompositions], list[tuple[str, int]]] | None = None
         self._results = results
 
     def submit(self, jobs: list[tuple[tuple[str, int], Factor, Tensor]]) -> None:
+        """Decompose ``jobs`` ((block, side), factor, a copy of its value) in the thread, each in the precision its
+        factor has now."""
         self.take()  # at most one batch in flight
         if self._executor is None:
             self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kfac-eigh")
-        self._pending = self._executor.submit(lambda: {key: factor.decomposition_of(value) for key, factor, value in jobs})
+        work = [(key, factor, value, factor.eigh_dtype) for key, factor, value in jobs]
+        future = self._executor.submit(lambda: {key: f.decomposition_of(v, dtype) for key, f, v, dtype in work})
+        self._pending = (future, [key for key, *_ in jobs])
 
     def take(self) -> Decompositions | None:
-        """The results of the last ``submit`` (waiting for them), once; None if there are none."""
+        """The results of the last ``submit`` (waiting for them), once; None if there are none. An error in the
+        thread counts as a failed decomposition of each of its factors, which keep their last good one."""
         if self._pending is not None:
-            self._results, self._pending = self._pending.result(), None
+            (future, keys), self._pending = self._pending, None
+            try:
+                self._results = future.result()
+            except Exception:  # the thread's error must not stop every later step and save
+                logger.exception("KFACOptimizer: the background eigendecompositions failed")
+                self._results = dict.fromkeys(keys)
         results, self._results = self._results, None
         return results
+
+    def close(self) -> None:
+        """Drop what is in flight and let the thread go."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+        self._executor, self._pending, self._results = None, None, None
 
     def peek(self) -> Decompositions | None:
         """The results of the last ``submit`` (waiting for them), kept for ``take``: what a state dict saves."""
@@ -283,8 +299,8 @@ class KFACOptimizer(Optimizer):
         at the previous refresh and hands the current ones to the thread, so the eigenbases lag one refresh
         period (``inv_update_freq`` steps) behind the synchronous default. Deterministic: what a step uses
         depends on the step count, not on the thread's timing. It saves time where a core is free for the
-        thread. With ``distributed``, every process then decomposes every factor (``DataParallel(decompose=
-        "everywhere")``)
+        thread. ``state_dict()`` waits for the decompositions in flight and saves them. With ``distributed``, it
+        requires ``DataParallel(decompose="everywhere")``
     :param params: the parameters this optimizer owns, all from ``model`` (default: every trainable one):
         two optimizers over disjoint parts of one model (an actor and a critic) each precondition, and
         trust-region-scale, their own blocks. A layer's weight and bias go together.
@@ -340,12 +356,6 @@ class KFACOptimizer(Optimizer):
             "an int >= 1 or None",
         )
         _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
-        _check("eigh_async", eigh_async, isinstance(eigh_async, bool), "True or False")
-        if eigh_async and distributed is not None and distributed.decompose_mode != "everywhere":
-            raise ValueError(
-                "KFACOptimizer: invalid eigh_async=True with DataParallel(decompose="
-                f"{distributed.decompose_mode!r}); allowed: DataParallel(decompose='everywhere'), or eigh_async=False"
-            )
         _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
         _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
         if free_curvature == "damping":
@@ -379,9 +389,9 @@ class KFACOptimizer(Optimizer):
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
         self.float32_eigh_dim = float32_eigh_dim
-        self.eigh_async = eigh_async
-        self._background = _BackgroundDecompositions()
         self.distributed = distributed
+        self._background = _BackgroundDecompositions()
+        self.eigh_async = eigh_async
         self.steps = 0
         self.skipped_steps = 0
         self.eigh_failures = 0
@@ -407,6 +417,23 @@ class KFACOptimizer(Optimizer):
             for factor in factors:
                 large = value is not None and factor.dim >= value
                 factor.eigh_dtype = torch.float32 if large else torch.float64
+
+    @property
+    def eigh_async(self) -> bool:
+        """Whether the eigendecompositions run in a background thread."""
+        return self._eigh_async
+
+    @eigh_async.setter
+    def eigh_async(self, value: bool) -> None:
+        _check("eigh_async", value, isinstance(value, bool), "True or False")
+        if value and self.distributed is not None and self.distributed.decompose_mode != "everywhere":
+            raise ValueError(
+                "KFACOptimizer: invalid eigh_async=True with DataParallel(decompose="
+                f"{self.distributed.decompose_mode!r}); allowed: DataParallel(decompose='everywhere'), or eigh_async=False"
+            )
+        if not value:  # what is in flight would be installed stale if it were switched on again
+            self._background.close()
+        self._eigh_async = value
 
     # ----------------------------------------------------------------------------------------------- recording
 
@@ -567,6 +594,8 @@ class KFACOptimizer(Optimizer):
             torch._foreach_mul_(buffers, momentum)
             torch._foreach_add_(buffers, updates, alpha=nu * (1.0 - dampening))
         torch._foreach_add_(params, steps, alpha=-lr)
+        if self.eigh_async and self.steps % self.inv_update_freq == 0:
+            self._hand_over([h for h, _ in blocks if not self._damping_only(h)])
         self.steps += 1
         return loss
 
@@ -616,8 +645,9 @@ class KFACOptimizer(Optimizer):
         return all(factor.decomposed for helper in helpers for factor in self.factors[helper.name])
 
     def _refresh_in_background(self, helpers: list[LayerHelper], refresh: bool) -> bool:
-        """``eigh_async``: install the decompositions handed to the thread at the last refresh, hand it the current
-        factors. A factor without any decomposition yet (the first step) cannot wait a period: it is decomposed now."""
+        """``eigh_async``: install the decompositions handed to the thread at the last refresh (the step hands it
+        the current factors once it has succeeded, :meth:`_hand_over`). A factor without any decomposition yet
+        (the first step) cannot wait a period: it is decomposed now."""
         failed = [
             helper.name
             for helper in helpers
@@ -630,18 +660,22 @@ class KFACOptimizer(Optimizer):
                     failed.append(name)
                 else:
                     self.factors[name][which].set_decomposition(*result)
-            self._background.submit(
-                [
-                    ((helper.name, which), factor, factor.value.clone())
-                    for helper in helpers
-                    for which, factor in enumerate(self.factors[helper.name])
-                    if factor.value is not None
-                ]
-            )
         for name in failed:
             self.eigh_failures += 1
             logger.warning("KFACOptimizer: eigendecomposition failed for '%s'; keeping the last good one", name)
         return all(factor.decomposed for helper in helpers for factor in self.factors[helper.name])
+
+    def _hand_over(self, helpers: list[LayerHelper]) -> None:
+        """``eigh_async``, after a refresh step that succeeded: the thread decomposes copies of the current factors.
+        A skipped step hands over nothing, so the lag stays one refresh period when it is retried."""
+        self._background.submit(
+            [
+                ((helper.name, which), factor, factor.value.clone())
+                for helper in helpers
+                for which, factor in enumerate(self.factors[helper.name])
+                if factor.value is not None
+            ]
+        )
 
     def _skip(self, reason: str) -> None:
         self.skipped_steps += 1
@@ -689,10 +723,10 @@ class KFACOptimizer(Optimizer):
             setattr(self, key, kfac[key])
         # a state saved before the setting existed was decomposed in float64 throughout
         self.float32_eigh_dim = kfac.get("float32_eigh_dim")
-        reference = self.param_groups[0]["params"][0]
-        self._background = _BackgroundDecompositions(
-            _pending_from_state(kfac.get("pending_decompositions"), reference.device, reference.dtype)
-        )
+        self._background.close()
+        places = {h.name: (h.params[0].device, h.params[0].dtype) for h in self.registration.helpers}
+        pending = _pending_from_state(kfac.get("pending_decompositions"), places) if self.eigh_async else None
+        self._background = _BackgroundDecompositions(pending)
 
 
 _SIDES = ("A", "G")
@@ -709,16 +743,18 @@ def _pending_state(results: Decompositions | None) -> dict[str, dict[str, Any]] 
 
 
 def _pending_from_state(
-    state: dict[str, dict[str, Any]] | None, device: torch.device, dtype: torch.dtype
+    state: dict[str, dict[str, Any]] | None, places: dict[str, tuple[torch.device, torch.dtype]]
 ) -> Decompositions | None:
+    """The inverse of :func:`_pending_state`, each block's tensors on its parameters' device and dtype."""
     if state is None:
         return None
 
-    def moved(tensor: Tensor | None) -> Tensor | None:
+    def moved(name: str, tensor: Tensor | None) -> Tensor | None:
+        device, dtype = places[name]
         return None if tensor is None else tensor.to(device=device, dtype=dtype).clone()
 
     return {
-        (name, _SIDES.index(side)): None if result is None else (moved(result[0]), moved(result[1]))  # type: ignore[misc]
+        (name, _SIDES.index(side)): None if result is None else (moved(name, result[0]), moved(name, result[1]))  # type: ignore[misc]
         for name, sides in state.items()
         for side, result in sides.items()
     }

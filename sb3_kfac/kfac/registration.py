@@ -9,7 +9,14 @@ from dataclasses import dataclass, field
 
 from torch import nn
 
-from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper, layer_helper_type, module_helper
+from sb3_kfac.kfac.layers import (
+    FreeParameterHelper,
+    LayerHelper,
+    ModuleHelper,
+    layer_helper_type,
+    module_helper,
+    registered_layer_types,
+)
 
 # K-FAC as implemented here assumes every use of a weight sees independent inputs: recurrent cells reuse
 # their weights across time steps, for which the factorization is not defined.
@@ -89,7 +96,8 @@ def register(model: nn.Module, max_dense_dim: int, params: Iterable[nn.Parameter
             unsupported.add(type(module).__name__)
     for type_name in sorted(unsupported):
         warnings.warn(
-            f"KFACOptimizer: module type {type_name} has no Kronecker factors (supported: Linear, Conv2d); its "
+            f"KFACOptimizer: module type {type_name} has no Kronecker factors (registered: {registered_layer_types()}; "
+            "sb3_kfac.kfac.register_layer_helper adds one); its "
             f"parameters get free-parameter Fisher blocks (dense up to max_dense_dim={max_dense_dim} elements, "
             "diagonal beyond).",
             stacklevel=3,
