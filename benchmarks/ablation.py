@@ -57,6 +57,8 @@ PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePend
 # the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
 THIRD_ROUND_GROUP = "screen_over_0_4"
 DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
+# ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
+ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
 
 
 # ---------------------------------------------------------------------------------------------------------- page
@@ -283,8 +285,8 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
     """ACKTR's defaults and candidates at ``budget`` steps beside the TD3 paper's ACKTR figures."""
     variants = ["default", *sorted(variant for algo, variant in candidates if algo == "acktr")]
     lines = [
-        f"| env | setting | seeds | R@{_k(budget)} mean [95% CI] | max average return | published (TD3 paper) |",
-        "|---|---|---|---|---|---|",
+        f"| env | setting | seeds | AUC mean | R@{_k(budget)} mean [95% CI] | max average return | published (TD3 paper) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for env, published in PUBLISHED_ACKTR.items():
         for variant in variants:
@@ -294,10 +296,31 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
             end = at(runs, budget)
             low, high = mean_ci(end)
             name = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
-            cells = [env, name, str(runs.n), f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]"]
-            cells += [fmt(max_average(runs, budget)), f"{published:g}"]
+            cells = [env, name, str(runs.n), fmt(per_seed(runs, budget, "auc").mean())]
+            cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget)), f"{published:g}"]
             lines.append("| " + " | ".join(cells) + " |")
-    return lines + [""]
+    return lines + [""] + acktr_log_std_rule(settings, budget)
+
+
+def acktr_log_std_rule(settings: dict[tuple[str, str, str], Runs], budget: int) -> list[str]:
+    """The rule between ACKTR's two log_std settings, fixed before the exact block's runs: the default becomes the
+    one whose mean AUC is higher on more of the three environments."""
+    damping, exact = ACKTR_LOG_STD
+    runs = {(v, env): settings.get(("acktr", v, env)) for v in ACKTR_LOG_STD for env in PUBLISHED_ACKTR}
+    if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
+        return [f"*(the rule between `{damping}` and `{exact}` waits for {MIN_SEEDS} seeds of each on every environment)*", ""]
+    ahead = [
+        env
+        for env in PUBLISHED_ACKTR
+        if per_seed(runs[(exact, env)], budget, "auc").mean() > per_seed(runs[(damping, env)], budget, "auc").mean()
+    ]
+    chosen = exact if len(ahead) * 2 > len(PUBLISHED_ACKTR) else damping
+    return [
+        "Between ACKTR's two `log_std` settings the rule (written down before the exact block's runs) takes the one",
+        "whose mean AUC is higher on more of the three environments: `log_std` by its exact block is ahead on",
+        f"{len(ahead)} of 3 ({', '.join(ahead) or 'none'}), so the rule takes **`{chosen}`**.",
+        "",
+    ]
 
 
 def final_section(

@@ -132,7 +132,7 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     assert against.count(": ahead") == 6  # every level above the defaults' 500, in both measures
     acktr = stage.split("### ACKTR")[1]
     # the maximum of the mean curve of 2500, 2501, 2502 at its end; the published 2428 beside it
-    assert "| Hopper-v5 | ACKTR candidate | 3 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr
+    assert "| Hopper-v5 | ACKTR candidate | 3 | 1263 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr  # AUC: 0.505 x 2501
     assert (tmp_path / "ablation" / "final_hopper.png").is_file()
     # a comparison short of its seeds gets no verdict
     for seed in (3, 4):
@@ -211,3 +211,20 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     )
     ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), third_round={"worse"})
     assert "no change goes on" in out.read_text()
+
+
+def test_the_acktr_rule_takes_the_log_std_setting_with_the_higher_mean_auc_on_more_environments(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    damping, exact = ablation.ACKTR_LOG_STD
+    levels = {"Hopper-v5": (2000, 2500), "Reacher-v5": (-8.0, -5.0), "InvertedDoublePendulum-v5": (9000, 1000)}
+    for env, (with_damping, with_exact) in levels.items():
+        for seed in range(3):
+            write_run(results, "acktr", damping, env, seed, 1_000_000, with_damping + seed)
+            if not (env == "Hopper-v5" and seed == 2):
+                write_run(results, "acktr", exact, env, seed, 1_000_000, with_exact + seed)
+    settings = ablation.load(results, 1_000_000)
+    assert "waits for 3 seeds" in "\n".join(ablation.acktr_log_std_rule(settings, 1_000_000))
+    write_run(results, "acktr", exact, "Hopper-v5", 2, 1_000_000, 2502)
+    rule = "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000))
+    assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{exact}`**" in rule

@@ -179,12 +179,15 @@ groups:
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants: *candidate
-  # ACKTR with log_std by its exact block, PPOKFAC's choice at 1M steps: stepped by its damping, ACKTR's std fell to
-  # 0.03 within 220k steps on Reacher (seed 0), which ended at -6.5 where PPOKFAC's exact block ended at -4.9
+  # ACKTR with log_std by its exact block, PPOKFAC's choice at 1M steps. Stepped by its damping (final_acktr), ACKTR's
+  # std fell to 0.03 within 220k steps on Reacher and to 0.04-0.08 within 100k on InvertedDoublePendulum, whose
+  # runs then ended at 189, 2041 and 1067 (0.2.0's defaults: 8361, 8212, 8356). The rule between the two settings,
+  # written down before these runs: ACKTR's default becomes the one whose mean AUC over 1M steps is higher on more
+  # of the three environments (docs/ablation.md, "ACKTR against the published ACKTR").
   final_acktr_log_std_exact:
     algos: [acktr]
     base: {acktr: *report}
-    envs: [Reacher-v5]
+    envs: [InvertedDoublePendulum-v5, Reacher-v5, Hopper-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants: *candidate_exact
