@@ -3,15 +3,17 @@
 Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget:
 
     CartPole-v1          PPOKFAC 40960 steps: 226, 329, 305   ACKTR 40960: 325, 330, 336   PPOSGD 20480: 171, 173, 176
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 358, 358, 335   ACKTR 40960: 267, 260, 235   PPOSGD 20480: 131, 149, 113
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 358, 358, 335   ACKTR 40960: 167, 93, 160    PPOSGD 20480: 131, 149, 113
 
-(PPOSGD's returns at 21504 steps, the nearest measured point to its budget. PPOKFAC's InvertedPendulum-v5 with
-log_std stepped by its damping, sb3_kfac 0.3.0's default: 335, 313, 356; ACKTR's with log_std by its exact block:
-146, 112, 197. With sb3_kfac 0.2.0's defaults, now
+(PPOSGD's returns at 21504 steps, the nearest measured point to its budget. With log_std stepped by its damping,
+sb3_kfac 0.3.0's default for both and 0.4.0's for ACKTR, InvertedPendulum-v5 gives PPOKFAC 335, 313, 356 and ACKTR
+267, 260, 235: one step per update moves log_std slowly under its exact block, but stepped by its damping ACKTR's
+std collapsed on InvertedDoublePendulum at 1M steps, docs/ablation.md. With sb3_kfac 0.2.0's defaults, now
 report_settings(): PPOKFAC 143, 245, 217 and 243, 223, 223, ACKTR 205, 162, 175 and 132, 139, 143.) Random play
 scores about 22 and 8. A seed's return moves with float rounding (a torch thread count, a change of memory
 layout: ACKTR's seed 0 on InvertedPendulum-v5 has given 267 and 209), so the K-FAC thresholds sit at about 0.75
-of the lowest seed's return, above what the 0.2.0 defaults reach where they can.
+of the lowest seed's return, above what the 0.2.0 defaults reach where they can; ACKTR's InvertedPendulum-v5
+threshold (70) is below them, because its defaults now learn that task more slowly at this budget.
 """
 
 import gymnasium as gym
@@ -32,7 +34,7 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
         (ACKTR, "CartPole-v1", 40960, 250),
         (PPOSGD, "CartPole-v1", 20480, 110),
         (PPOKFAC, "InvertedPendulum-v5", 40960, 250),
-        (ACKTR, "InvertedPendulum-v5", 40960, 150),
+        (ACKTR, "InvertedPendulum-v5", 40960, 70),
         (PPOSGD, "InvertedPendulum-v5", 20480, 80),
     ],
 )
@@ -55,7 +57,7 @@ def _identity_env(kind: str) -> gym.Env:
         (PPOKFAC, "discrete", 3000, report_settings(), 90),  # the settings the report's sweeps run
         (ACKTR, "discrete", 3000, report_settings(), 90),
         (PPOKFAC, "box", 3000, dict(n_steps=256), 60),
-        (ACKTR, "box", 3500, dict(n_steps=256), 65),
+        (ACKTR, "box", 3500, dict(n_steps=256), 39),
     ],
 )
 def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwargs, threshold):
@@ -64,8 +66,9 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100, at
     the defaults and with report_settings() (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per
     update: PPOKFAC 80.8, 80.6, 86.5 (log_std by its exact block, the default since the ablation's second stage;
-    100, 100, 95.9 with log_std stepped by its damping, ACKTR's default; 72–85 with report_settings());
-    ACKTR 100, 67.3, 79.7 (61.8–100 with report_settings(); 91.2, 93.2, 91.2 with the critic fitted by Adam).
+    100, 100, 95.9 with log_std stepped by its damping; 72–85 with report_settings()); ACKTR 98.5, 52.1, 56.0 (log_std
+    by its exact block, its default since 0.5.0; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
+    report_settings(); 91.2, 93.2, 91.2 with the damping and the critic fitted by Adam).
     SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
     """
     gamma = 0.4 if task == "discrete" else 0.95

@@ -160,9 +160,7 @@ def test_every_yaml_entry_builds_its_model_and_env(algo, key, tmp_path):
         initial_lr = float(lr.split("_")[1]) if isinstance(lr, str) else lr
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(initial_lr)
         if isinstance(model, KFACAlgorithm):
-            # PPOKFAC's log_std by its exact block, ACKTR's by its damping (docs/ppokfac.md, docs/acktr.md)
-            own = {"free_curvature": "exact" if algo == "ppokfac" else "damping"}
-            assert model.kfac_kwargs == {**KFAC_DEFAULTS, **own, **entry.get("kfac_kwargs", {})}
+            assert model.kfac_kwargs == {**KFAC_DEFAULTS, **entry.get("kfac_kwargs", {})}
             assert model.adaptive_lr == entry.get("adaptive_lr", True)
             assert model.adaptive_lr_kwargs == {**ADAPTIVE_LR_DEFAULTS, **entry.get("adaptive_lr_kwargs", {})}
             # "auto": Atari's CNN is shared by actor and critic, so the two are fitted jointly

@@ -181,7 +181,7 @@ groups:
     variants: *candidate
   # ACKTR with log_std by its exact block, PPOKFAC's choice at 1M steps. Stepped by its damping (final_acktr), ACKTR's
   # std fell to 0.03 within 220k steps on Reacher and to 0.04-0.08 within 100k on InvertedDoublePendulum, whose
-  # runs then ended at 189, 2041 and 1067 (0.2.0's defaults: 8361, 8212, 8356). The rule between the two settings,
+  # runs then ended at 189, 2041 and 5824 (R@1M; 0.2.0's defaults: 8361, 8212, 8356). The rule between the two settings,
   # written down before these runs: ACKTR's default becomes the one whose mean AUC over 1M steps is higher on more
   # of the three environments (docs/ablation.md, "ACKTR against the published ACKTR").
   final_acktr_log_std_exact:

@@ -29,7 +29,7 @@ import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from types import FrameType
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import stable_baselines3
@@ -67,7 +67,8 @@ from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
 from sb3_kfac.kfac import KFACOptimizer
 
 # the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), with
-# log_std stepped by its gradient over the damping, ACKTR's default (PPOKFAC's: PPOKFAC_KFAC_DEFAULTS)
+# log_std by its exact Fisher block: stepped by its damping, as the report's code steps it, the policy's std collapsed
+# early, PPOKFAC's runs stalled and ACKTR's failed on InvertedDoublePendulum (docs/ablation.md)
 KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     stat_decay=0.99,
@@ -79,16 +80,12 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     float32_eigh_dim=256,
     eigh_async=False,
     dampening=0.0,
-    free_curvature="damping",
+    free_curvature="exact",
     weight_decay_mode="gradient",
 )
 
-# log_std by its exact Fisher block: stepped by its damping, the policy's std collapsed early and PPOKFAC's
-# runs stalled (the ablation's second stage, docs/ablation.md)
-PPOKFAC_KFAC_DEFAULTS: dict[str, Any] = {**KFAC_DEFAULTS, "free_curvature": "exact"}
-
-# δ 0.01, not the report's 0.002: with the critic fitted apart and log_std stepped by its damping, the ablation's
-# choice (docs/ablation.md); the report's settings are report_settings()
+# δ 0.01, not the report's 0.002: with the critic fitted apart, the ablation's choice (docs/ablation.md); the report's
+# settings are report_settings()
 ADAPTIVE_LR_DEFAULTS: dict[str, Any] = dict(delta=0.01)
 
 # what a zip of sb3_kfac 0.2.0 ran with but did not save: its optimizer had no such setting, or its default
@@ -208,7 +205,6 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     distributed: Distributed | None
     _vec_normalize_sync: SyncVecNormalize | None = None
     #: the K-FAC settings that ``kfac_kwargs`` completes (PPOKFAC's differ in ``free_curvature``)
-    kfac_defaults: ClassVar[dict[str, Any]] = KFAC_DEFAULTS
 
     def _init_kfac(
         self,
@@ -244,7 +240,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         )
         kfac_kwargs = _known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
         for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
-            damping, weight_decay = ({**self.kfac_defaults, **kwargs}[k] for k in ("damping", "weight_decay"))
+            damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
             # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
             # other bad values are the optimizer's to name
             if damping == 0 and weight_decay == 0:
@@ -271,7 +267,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.vf_fisher_coef = vf_fisher_coef
         self.adaptive_lr = adaptive_lr
         self.adaptive_lr_kwargs = adaptive_lr_kwargs
-        self.kfac_kwargs = {**self.kfac_defaults, **kfac_kwargs}
+        self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
         self.kl_after_update = None
         self.skipped_updates = 0  # updates in a row that took no step
         self.distributed = distributed  # type: ignore[assignment]  # resolved in _setup_model, as load() sets it

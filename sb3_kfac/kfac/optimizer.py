@@ -288,7 +288,7 @@ class KFACOptimizer(Optimizer):
         curvature of the regularized loss) and, with ``weight_decay_mode="gradient"``, wd·θ to the gradient
     :param inv_update_freq: refresh the eigendecompositions every this many steps (≥ 1)
     :param max_dense_dim: free parameters with more elements than this get a diagonal Fisher block (≥ 1)
-    :param float32_eigh_dim: factors of this side or more are eigendecomposed in float32, in 0.4–0.6 of
+    :param float32_eigh_dim: factors of this side or more are eigendecomposed in float32, in 0.5–0.7 of
         float64's time from a side of 256 on (``benchmarks/bench_eigh.py``); smaller ones in float64, where the
         time is small either way. None: every factor in float64. The preconditioned direction differs from
         float64's by about float32's precision times the damped factor's condition number: 3.3e-5 relative on

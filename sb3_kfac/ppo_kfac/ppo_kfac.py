@@ -15,7 +15,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from torch import Tensor
 
 from sb3_kfac.common.distributed import Distributed
-from sb3_kfac.common.kfac_update import PPOKFAC_KFAC_DEFAULTS, KFACAlgorithm, TrainingLoss, batch_actions
+from sb3_kfac.common.kfac_update import KFACAlgorithm, TrainingLoss, batch_actions
 
 SelfPPOKFAC = TypeVar("SelfPPOKFAC", bound="PPOKFAC")
 
@@ -68,7 +68,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
         float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact Fisher
-        block; "damping": by the damping alone, as the report's code does and ACKTR's default), weight_decay_mode "gradient"
+        block; "damping": by the damping alone, as the report's code does), weight_decay_mode "gradient"
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
@@ -87,7 +87,6 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
-    kfac_defaults: ClassVar[dict[str, Any]] = PPOKFAC_KFAC_DEFAULTS
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,
         "CnnPolicy": ActorCriticCnnPolicy,
