@@ -312,3 +312,13 @@ def test_eigh_async_given_to_a_loaded_data_parallel_model_needs_every_process_to
     with pytest.raises(ValueError, match="PPOKFAC: KFACOptimizer: invalid eigh_async=True with DataParallel"):
         model._apply_loaded_settings({"kfac_kwargs": {"eigh_async": True, "damping": 0.5}})
     assert model.kfac_optimizer.eigh_async is False and model.kfac_optimizer.param_groups[0]["damping"] == damping
+
+
+def test_an_acktr_saved_with_log_std_stepped_by_its_damping_keeps_it(tmp_path):
+    """ACKTR's default was free_curvature="damping" in 0.3.0-0.4.0: their zips hold it, and it is what they run."""
+    model = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(free_curvature="damping"))
+    model.learn(64)
+    model.save(tmp_path / "acktr.zip")
+    loaded = ACKTR.load(tmp_path / "acktr.zip")
+    assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "damping"
+    assert ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64).kfac_optimizer.free_curvature == "exact"  # 0.5.0's default
