@@ -9,7 +9,7 @@ from torch import nn
 
 from sb3_kfac import KFACOptimizer
 from tests.oracles import damped_kron_solve, kfac_factors, trust_scale
-from tests.test_step import fisher_losses, grad_matrix, make_mlp, oracle_rows, weight_matrix
+from tests.test_step import fisher_losses, fold_running_factors, grad_matrix, make_mlp, oracle_rows, weight_matrix
 
 pytestmark = pytest.mark.usefixtures("float64")
 
@@ -39,14 +39,9 @@ def test_two_optimizers_over_disjoint_parts_each_equal_a_dense_solve_on_their_ow
     assert [list(opt.factors) for opt in optimizers] == [["0"], ["2"]]
     running: list[list[torch.Tensor]] = []
     buffers: list[torch.Tensor | None] = [None, None]
-    for step in range(3):
+    for _ in range(3):
         x, targets = torch.randn(16, 4), torch.randn(16, 3)
-        for i, (inputs, grads) in enumerate(oracle_rows(model, x, targets)):
-            a_new, g_new = kfac_factors(inputs, grads)
-            if step == 0:
-                running.append([a_new, g_new])
-            else:
-                running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+        fold_running_factors(running, oracle_rows(model, x, targets), decay)
         for opt in optimizers:  # each records only its own layer
             with opt.record_curvature():
                 fisher_losses(model(x), targets).mean().backward()
@@ -244,12 +239,7 @@ def test_eigh_async_steps_with_the_eigenbases_of_the_previous_refresh():
     buffers: list[torch.Tensor | None] = [None, None]
     for step in range(7):
         x, targets = torch.randn(16, 4), torch.randn(16, 3)
-        for i, (inputs, grads) in enumerate(oracle_rows(model, x, targets)):
-            a_new, g_new = kfac_factors(inputs, grads)
-            if step == 0:
-                running.append([a_new, g_new])
-            else:
-                running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+        fold_running_factors(running, oracle_rows(model, x, targets), decay)
         if step % 2 == 0:
             at_refresh[step] = [[a.clone(), g.clone()] for a, g in running]
         frozen = at_refresh[max(0, step - step % 2 - 2)]

@@ -59,6 +59,18 @@ def oracle_rows(model: nn.Sequential, x: torch.Tensor, targets: torch.Tensor) ->
     return [(inputs1.detach(), grad1), (inputs2.detach(), grad_out[:, None, :])]
 
 
+def fold_running_factors(
+    running: list[list[torch.Tensor]], rows: list[tuple[torch.Tensor, torch.Tensor]], decay: float
+) -> None:
+    """The oracle's running averages [A, G] per layer: the first recording sets them, later ones fold in with ``decay``."""
+    for i, (inputs, grads) in enumerate(rows):
+        a_new, g_new = kfac_factors(inputs, grads)
+        if len(running) <= i:
+            running.append([a_new, g_new])
+        else:
+            running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+
+
 CASES = [
     # model, kl_clip, inv_update_freq, momentum, weight_decay
     ("mlp", None, 1, 0.0, 0.0),
@@ -95,13 +107,7 @@ def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momen
         targets = torch.randn(16, 3)
 
         # oracle: factors from explicit rows, running averages, stale eigenbases, dense solve
-        rows = oracle_rows(model, x, targets)
-        for i, (inputs, grads) in enumerate(rows):
-            a_new, g_new = kfac_factors(inputs, grads)
-            if step == 0:
-                running.append([a_new, g_new])
-            else:
-                running[i] = [decay * running[i][0] + (1 - decay) * a_new, decay * running[i][1] + (1 - decay) * g_new]
+        fold_running_factors(running, oracle_rows(model, x, targets), decay)
         if step % inv_update_freq == 0:
             frozen = [[a.clone(), g.clone()] for a, g in running]
 
