@@ -57,6 +57,8 @@ PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePend
 # the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
 THIRD_ROUND_GROUP = "screen_over_0_4"
 DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
+# the third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults, a family of its own
+THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
 # ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
 ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
 
@@ -121,11 +123,17 @@ def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
     groups = yaml.safe_load(sweep_file.read_text())["groups"]
     return {
         (algo, variant)
-        for group in groups.values()
-        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
+        for name, group in groups.items()
+        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET and name != THIRD_ROUND_FINAL_GROUP
         for variant in group.get("variants", {})
         for algo in group["algos"]
     }
+
+
+def third_round_final_variants(sweep_file: Path) -> set[str]:
+    """The variants of the third round's 1M-step stage."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return set(groups.get(THIRD_ROUND_FINAL_GROUP, {}).get("variants", {}))
 
 
 def _short(value: float) -> str:
@@ -213,9 +221,13 @@ def _compare_fixed_family(
 
 
 def final_rows(
-    settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int
+    settings: dict[tuple[str, str, str], Runs],
+    candidates: set[tuple[str, str]],
+    budget: int,
+    shown_baseline: tuple[str, str] = DEFAULTS,
 ) -> tuple[list[str], dict[str, list[Runs]]]:
-    """The second stage's table: PPOKFAC's candidates against PPOSGD at ``budget`` steps on each environment.
+    """The second stage's table: PPOKFAC's candidates against PPOSGD at ``budget`` steps on each environment, with
+    ``shown_baseline``'s runs beside them.
 
     The family, fixed in advance, is every comparison the table will hold: candidate × environment × {AUC, R@T}.
     A comparison without its seeds yet counts in Holm's correction with p = 1 and gets no verdict. A candidate
@@ -235,7 +247,7 @@ def final_rows(
     ]
     shown: dict[str, list[Runs]] = {}
     for env in ENVS:
-        rows = [settings.get((*PPOSGD, env)), settings.get((*DEFAULTS, env))]
+        rows = [settings.get((*PPOSGD, env)), settings.get((*shown_baseline, env))]
         rows += [settings.get(("ppokfac", variant, env)) for variant in chosen]
         present = [r for r in rows if r is not None]
         if len(present) < 3 or rows[0] is None:
@@ -249,7 +261,7 @@ def final_rows(
             for measure in ("auc", "end"):
                 found = results.get((env, measure, runs.variant)) if runs.algo == "ppokfac" else None
                 if found is None:
-                    waiting = runs.algo == "ppokfac" and runs.variant != "default"
+                    waiting = runs.algo == "ppokfac" and runs.variant in chosen
                     cells.append(f"*(needs {FINAL_SEEDS} seeds of both)*" if waiting else "")
                     continue
                 (d, lo, hi, _), p_value, ni_low, word = found
@@ -259,26 +271,31 @@ def final_rows(
 
 
 def against_defaults_rows(
-    settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int
+    settings: dict[tuple[str, str, str], Runs],
+    candidates: set[tuple[str, str]],
+    budget: int,
+    defaults: tuple[tuple[str, str], str] = (DEFAULTS, "0.2.0 defaults"),
 ) -> list[str]:
-    """PPOKFAC's candidates against its 0.2.0 defaults at ``budget`` steps: what changing the defaults changed.
+    """PPOKFAC's candidates against ``defaults`` (their key and their name) at ``budget`` steps: what changing the
+    defaults changed.
 
     Welch's test on the AUC and on R@T, Holm's correction over a family fixed in advance (candidate × environment
     × the two measures; one still short of its seeds counts with p = 1).
     """
     chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
-    compared, tests, adjusted, _ = _compare_fixed_family(settings, chosen, DEFAULTS, budget)
+    compared, tests, adjusted, _ = _compare_fixed_family(settings, chosen, defaults[0], budget)
     cells: dict[tuple[str, str], list[str]] = {}
     for (env, variant, _, _, _), (d, lo, hi, _), p_value in zip(compared, tests, adjusted):
         word = ("ahead" if d > 0 else "behind") if p_value < ALPHA else "not separated"
         cells.setdefault((env, variant), []).append(f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {p_value:.2f}: {word}")
+    name = defaults[1]
     lines = [
-        f"| env | setting | ΔAUC vs 0.2.0 defaults [95% CI], Holm p | ΔR@{_k(budget)} vs 0.2.0 defaults [95% CI], Holm p |",
+        f"| env | setting | ΔAUC vs {name} [95% CI], Holm p | ΔR@{_k(budget)} vs {name} [95% CI], Holm p |",
         "|---|---|---|---|",
     ]
     for (env, variant), row in cells.items():
         lines.append(f"| {env} | {variant} | " + " | ".join(row) + " |")
-    return lines + [""] if cells else [f"*(the 0.2.0 defaults and a candidate have {FINAL_SEEDS} seeds nowhere yet)*", ""]
+    return lines + [""] if cells else [f"*(the {name} and a candidate have {FINAL_SEEDS} seeds nowhere yet)*", ""]
 
 
 def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int) -> list[str]:
@@ -446,6 +463,59 @@ def third_round_section(
     return lines + ["", outcome, ""]
 
 
+def third_round_final_section(
+    settings: dict[tuple[str, str, str], Runs], variants: set[str], budget: int, figures: Path
+) -> list[str]:
+    """The third round's choice at ``budget`` steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family
+    of its own), against 0.4.0's defaults, and the rule between the two."""
+    chosen = sorted(variants)
+    lines = [
+        f"## The third round at {_k(budget)} steps × {FINAL_SEEDS} seeds",
+        "",
+        f"The third round's choice ({', '.join(f'`{v}`' for v in chosen)}), {_k(budget)} steps × {FINAL_SEEDS} seeds on",
+        "each environment (`benchmarks/sweeps/ablation.yml`, group `final_over_0_4`), against PPOSGD's and 0.4.0's",
+        "defaults' runs of the second stage. Against PPOSGD, the second stage's verdicts, with Holm's correction over",
+        "this stage's own comparisons (candidate × 3 environments × 2 measures). **The rule** (fixed before this",
+        "stage's runs, as the one between ACKTR's two `log_std` settings): PPOKFAC's default becomes the candidate if",
+        "its mean AUC over 1M steps is above 0.4.0's defaults' on more of the three environments; otherwise 0.4.0's",
+        "defaults stay.",
+        "",
+    ]
+    candidates = {("ppokfac", v) for v in chosen}
+    table, shown = final_rows(settings, candidates, budget, shown_baseline=DEFAULTS_0_4)
+    if not shown:
+        return lines + ["*(no runs of this stage yet)*", ""]
+    lines += table
+    for env, rows in shown.items():
+        name = f"over_0_4_{env.split('-')[0].lower()}.png"
+        plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
+        lines += [f"![{env}, the third round at {_k(budget)} steps](ablation/{name})", ""]
+    lines += [
+        "### Against 0.4.0's defaults",
+        "",
+        *against_defaults_rows(settings, candidates, budget, (DEFAULTS_0_4, "0.4.0 defaults")),
+        "### The rule's outcome",
+        "",
+    ]
+    for variant in chosen:
+        runs = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
+        if any(r is None or r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
+            lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
+            continue
+        ahead = [
+            env
+            for env, (mine, base) in runs.items()
+            if per_seed(mine, budget, "auc").mean() > per_seed(base, budget, "auc").mean()
+        ]
+        chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
+        lines += [
+            f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
+            f" ({', '.join(ahead) or 'none'}): by the rule, PPOKFAC's default is **`{chosen_default}`**.",
+            "",
+        ]
+    return lines
+
+
 def write_page(
     settings: dict[tuple[str, str, str], Runs],
     budget: int,
@@ -454,6 +524,7 @@ def write_page(
     final: dict[tuple[str, str, str], Runs] | None = None,
     candidates: set[tuple[str, str]] = frozenset(),  # type: ignore[assignment]
     third_round: set[str] = frozenset(),  # type: ignore[assignment]
+    third_round_final: set[str] = frozenset(),  # type: ignore[assignment]
 ) -> None:
     figures = out.parent / "ablation"
     n_runs = sum(s.n for s in settings.values() if s.env in ENVS and s.variant in variants)
@@ -553,6 +624,8 @@ def write_page(
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
     if third_round:
         lines += third_round_section(settings, budget, third_round, figures)
+    if third_round_final and final is not None:
+        lines += third_round_final_section(final, third_round_final, FINAL_BUDGET, figures)
     lines += [
         "## How to replicate",
         "",
@@ -584,6 +657,7 @@ def main() -> None:
         final,
         final_settings(args.sweep),
         third_round_variants(args.sweep),
+        third_round_final_variants(args.sweep),
     )
     print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
 

@@ -228,3 +228,58 @@ def test_the_acktr_rule_takes_the_log_std_setting_with_the_higher_mean_auc_on_mo
     write_run(results, "acktr", exact, "Hopper-v5", 2, 1_000_000, 2502)
     rule = "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000))
     assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{exact}`**" in rule
+
+
+def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    baseline = ablation.DEFAULTS_0_4[1]
+    levels = {"Reacher-v5": 2100.0, "Hopper-v5": 1900.0, "HalfCheetah-v5": 2200.0}  # against 0.4.0's 2000
+    for env, level in levels.items():
+        for seed in range(5):
+            jitter = (seed - 2) * 5.0
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)
+            write_run(results, "ppokfac", baseline, env, seed, 1_000_000, 2000 + jitter)
+            write_run(results, "ppokfac", "choice", env, seed, 1_000_000, level + jitter)
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text(
+        "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n"
+        f"      {baseline}: {{}}\n"
+        f"  {ablation.THIRD_ROUND_FINAL_GROUP}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n"
+        "      choice: {}\n"
+    )
+    # the stage is a family of its own: not among the second stage's candidates
+    assert ablation.final_settings(sweep_file) == {("ppokfac", baseline)}
+    assert ablation.third_round_final_variants(sweep_file) == {"choice"}
+    out = tmp_path / "ablation.md"
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(
+        settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file), third_round_final={"choice"}
+    )
+    stage = out.read_text().split("## The third round at 1M steps")[1]
+    table = stage.split("### Against")[0]
+    rows = {line.split(" | ")[0][2:]: line for line in table.splitlines() if "| choice |" in line}
+    assert rows["Hopper-v5"].count("**behind**") == 2 and rows["HalfCheetah-v5"].count("**ahead**") == 2
+    assert "| Hopper-v5 | PPOKFAC 0.4.0 defaults (" in table
+    # Holm over this stage's 6 comparisons: Welch's p of the one on Reacher's AUC, times at most 6
+    auc = {v: curves.per_seed(settings[("ppokfac", v, "Reacher-v5")], 1_000_000, "auc") for v in ("choice", baseline)}
+    p_value = judging.welch(auc["choice"], auc[baseline])[3]
+    against = stage.split("### Against 0.4.0's defaults")[1].split("###")[0]
+    assert against.count(": ahead") == 4 and against.count(": behind") == 2
+    assert p_value < 1e-3 and "| Reacher-v5 | choice | 50.5 [" in against  # AUC: 0.505 x 100
+    outcome = stage.split("### The rule's outcome")[1]
+    assert "on 2 of 3 environments (Reacher-v5, HalfCheetah-v5)" in outcome and "default is **`choice`**" in outcome
+    assert (tmp_path / "ablation" / "over_0_4_hopper.png").is_file()
+    # ahead on 1 of 3: 0.4.0's defaults stay
+    for seed in range(5):
+        write_run(results, "ppokfac", "choice", "Reacher-v5", seed, 1_000_000, 1900 + (seed - 2) * 5.0)
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), third_round_final={"choice"})
+    outcome = out.read_text().split("### The rule's outcome")[1]
+    assert f"on 1 of 3 environments (HalfCheetah-v5): by the rule, PPOKFAC's default is **`{baseline}`**" in outcome
+    # a seed short: no outcome
+    for suffix in (".json", ".csv"):
+        (results / f"ppokfac__Hopper-v5__choice__1000k__s4{suffix}").unlink()
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), third_round_final={"choice"})
+    assert "*(`choice`: waiting for 5 seeds on every environment)*" in out.read_text()
