@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -61,6 +62,50 @@ DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
 # ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
 ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
+
+
+@dataclass(frozen=True)
+class Round:
+    """A round of changes over a baseline at the screen's budget: a family of tests of its own, and its rule.
+
+    :param group: the sweep group that holds the round's changes
+    :param ordinal: "third", "fourth", ...: its headings and the names of its figures
+    :param baseline: (algorithm, variant) of the runs the changes are tested against
+    :param baseline_name: the baseline's name in the table's header
+    :param title: what the round changes, in its heading
+    :param intro: the paragraph that says why these changes, fixed with the round
+    """
+
+    group: str
+    ordinal: str
+    baseline: tuple[str, str]
+    baseline_name: str
+    title: str
+    intro: tuple[str, ...]
+
+
+THIRD_ROUND = Round(
+    THIRD_ROUND_GROUP,
+    "third",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "changes over 0.4.0's defaults",
+    (
+        "0.4.0's defaults (`kfac_critic_5+delta_0.01`, the second stage's choice) start slowly on Reacher (R@250k",
+        "−10.4 against PPOSGD's −5.3; its return is mostly the control cost, and the policy's std falls more slowly",
+        "than under PPOSGD) and trail PPOSGD on Hopper (R@250k 1506 against 1892). Each update's KL is held near δ",
+        "(the trust region's ν is 1 in 99% of updates), about 0.01, where PPOSGD's runs at 0.012–0.026 up to",
+        "250k steps on Reacher. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_over_0_4`): δ 0.02",
+        "with the trust region `kl_clip` scaled with it, and 4 epochs instead of 2 at δ 0.01.",
+        "",
+        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), as the",
+        "screen tests against the 0.2.0 defaults: Welch's interval, Holm's correction over this round's variants",
+        "per environment and measure, a family of its own. **The rule** (fixed before the round's runs): the",
+        "change with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step,",
+        "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
+    ),
+)
+ROUNDS = (THIRD_ROUND,)
 
 
 # ---------------------------------------------------------------------------------------------------------- page
@@ -107,15 +152,9 @@ def ablation_variants(sweep_file: Path) -> set[str]:
     return {
         variant
         for name, group in groups.items()
-        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET and name != THIRD_ROUND_GROUP
+        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET and name not in {r.group for r in ROUNDS}
         for variant in group.get("variants", {})
     }
-
-
-def third_round_variants(sweep_file: Path) -> set[str]:
-    """The variants of the third round: changes over 0.4.0's defaults."""
-    groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return set(groups.get(THIRD_ROUND_GROUP, {}).get("variants", {}))
 
 
 def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
@@ -401,25 +440,20 @@ def final_section(
     return lines + acktr_rows(settings, candidates, budget)
 
 
-def third_round_section(
-    settings: dict[tuple[str, str, str], Runs], budget: int, variants: set[str], figures: Path
+def round_variants(sweep_file: Path, round_: Round) -> set[str]:
+    """The changes of one round."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return set(groups.get(round_.group, {}).get("variants", {}))
+
+
+def round_section(
+    settings: dict[tuple[str, str, str], Runs], budget: int, round_: Round, variants: set[str], figures: Path
 ) -> list[str]:
-    """The third round: each change over 0.4.0's defaults against them at ``budget`` steps, and the rule's outcome."""
+    """One round: each change against the round's baseline at ``budget`` steps, and the rule's outcome."""
     lines = [
-        f"## The third round: changes over 0.4.0's defaults, {_k(budget)} steps × 3 seeds",
+        f"## The {round_.ordinal} round: {round_.title}, {_k(budget)} steps × 3 seeds",
         "",
-        "0.4.0's defaults (`kfac_critic_5+delta_0.01`, the second stage's choice) start slowly on Reacher (R@250k",
-        "−10.4 against PPOSGD's −5.3; its return is mostly the control cost, and the policy's std falls more slowly",
-        "than under PPOSGD) and trail PPOSGD on Hopper (R@250k 1506 against 1892). Each update's KL is held near δ",
-        "(the trust region's ν is 1 in 99% of updates), about 0.01, where PPOSGD's runs at 0.012–0.026 up to",
-        "250k steps on Reacher. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_over_0_4`): δ 0.02",
-        "with the trust region `kl_clip` scaled with it, and 4 epochs instead of 2 at δ 0.01.",
-        "",
-        f"Each is tested against the first {_k(budget)} steps of 0.4.0's 1M-step runs (every seed they have), as the",
-        "screen tests against the 0.2.0 defaults: Welch's interval, Holm's correction over this round's variants",
-        "per environment and measure, a family of its own. **The rule** (fixed before the round's runs): the",
-        "change with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step,",
-        "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
+        *(line.replace("{budget}", _k(budget)) for line in round_.intro),
         "",
     ]
     ranking: dict[str, dict[str, float]] = {}
@@ -429,25 +463,25 @@ def third_round_section(
             env,
             budget,
             variants,
-            (DEFAULTS_0_4, "0.4.0 defaults"),
+            (round_.baseline, round_.baseline_name),
             ("ΔAUC / PPOSGD's", relative_change),
             fixed_family=True,
         )
         lines += [f"### {env}", ""]
         if not rows:
-            lines += ["*(0.4.0's defaults or PPOSGD have fewer than 3 seeds here)*", ""]
+            lines += [f"*(the {round_.baseline_name} or PPOSGD have fewer than 3 seeds here)*", ""]
             continue
         lines += table
-        name = f"third_{env.split('-')[0].lower()}.png"
-        plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
-        lines += [f"![{env}, the third round](ablation/{name})", ""]
+        name = f"{round_.ordinal}_{env.split('-')[0].lower()}.png"
+        plot(env, rows, budget, figures / name, baseline=round_.baseline)
+        lines += [f"![{env}, the {round_.ordinal} round](ablation/{name})", ""]
         ref_auc, base_auc = (per_seed(r, budget, "auc").mean() for r in rows[:2])
         for runs in rows[2:]:
             ranking.setdefault(runs.variant, {})[env] = relative_change(
                 per_seed(runs, budget, "auc").mean(), base_auc, ref_auc
             )
     complete = {v: float(np.mean(list(g.values()))) for v, g in ranking.items() if len(g) == len(ENVS)}
-    lines += ["### The third round's outcome", ""]
+    lines += [f"### The {round_.ordinal} round's outcome", ""]
     if len(complete) < len(variants):
         waiting = sorted(variants - set(complete))
         return lines + [f"*(waiting for 3 seeds on every environment: {', '.join(waiting)})*", ""]
@@ -458,7 +492,7 @@ def third_round_section(
     outcome = (
         f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage."
         if complete[best] > 0
-        else "By the rule, no change goes on: none is ahead of 0.4.0's defaults in the mean."
+        else f"By the rule, no change goes on: none is ahead of the {round_.baseline_name} in the mean."
     )
     return lines + ["", outcome, ""]
 
@@ -498,8 +532,9 @@ def third_round_final_section(
         "",
     ]
     for variant in chosen:
-        runs = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
-        if any(r is None or r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
+        found = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
+        runs = {env: (mine, base) for env, (mine, base) in found.items() if mine is not None and base is not None}
+        if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
         ahead = [
@@ -523,7 +558,7 @@ def write_page(
     variants: set[str],
     final: dict[tuple[str, str, str], Runs] | None = None,
     candidates: set[tuple[str, str]] = frozenset(),  # type: ignore[assignment]
-    third_round: set[str] = frozenset(),  # type: ignore[assignment]
+    rounds: Sequence[tuple[Round, set[str]]] = (),
     third_round_final: set[str] = frozenset(),  # type: ignore[assignment]
 ) -> None:
     figures = out.parent / "ablation"
@@ -622,8 +657,9 @@ def write_page(
     lines.append("")
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
-    if third_round:
-        lines += third_round_section(settings, budget, third_round, figures)
+    for round_, changes in rounds:
+        if changes:
+            lines += round_section(settings, budget, round_, changes, figures)
     if third_round_final and final is not None:
         lines += third_round_final_section(final, third_round_final, FINAL_BUDGET, figures)
     lines += [
@@ -656,7 +692,7 @@ def main() -> None:
         ablation_variants(args.sweep),
         final,
         final_settings(args.sweep),
-        third_round_variants(args.sweep),
+        [(round_, round_variants(args.sweep, round_)) for round_ in ROUNDS],
         third_round_final_variants(args.sweep),
     )
     print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")

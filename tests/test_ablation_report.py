@@ -175,10 +175,16 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
         "      worse: {}\n"
     )
     assert ablation.ablation_variants(sweep_file) == {"screened"}  # the round is a family of its own
-    assert ablation.third_round_variants(sweep_file) == {"better", "worse"}
+    assert ablation.round_variants(sweep_file, ablation.THIRD_ROUND) == {"better", "worse"}
     out = tmp_path / "ablation.md"
     settings = ablation.load(results, 500_000)
-    ablation.write_page(settings, 500_000, out, set(), third_round=ablation.third_round_variants(sweep_file))
+    ablation.write_page(
+        settings,
+        500_000,
+        out,
+        set(),
+        rounds=[(ablation.THIRD_ROUND, ablation.round_variants(sweep_file, ablation.THIRD_ROUND))],
+    )
     third = out.read_text().split("## The third round", 1)[1]
     # each change against 0.4.0's defaults, Holm's correction over the round's two changes
     auc = {v: curves.per_seed(settings[("ppokfac", v, "Hopper-v5")], 500_000, "auc") for v in ("better", "worse", baseline)}
@@ -195,7 +201,7 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     for suffix in (".json", ".csv"):
         (results / f"ppokfac__Hopper-v5__worse__500k__s0{suffix}").unlink()
     settings = ablation.load(results, 500_000)
-    ablation.write_page(settings, 500_000, out, set(), third_round={"better", "worse"})
+    ablation.write_page(settings, 500_000, out, set(), rounds=[(ablation.THIRD_ROUND, {"better", "worse"})])
     third = out.read_text().split("## The third round", 1)[1]
     assert "*(waiting for 3 seeds on every environment: worse)*" in third
     row = next(line for line in third.split("### Hopper-v5")[1].splitlines() if line.startswith("| better |"))
@@ -209,7 +215,7 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     sweep_file.write_text(
         f"groups:\n  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      worse: {{}}\n"
     )
-    ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), third_round={"worse"})
+    ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), rounds=[(ablation.THIRD_ROUND, {"worse"})])
     assert "no change goes on" in out.read_text()
 
 
