@@ -74,6 +74,7 @@ class Round:
     :param baseline_name: the baseline's name in the table's header
     :param title: what the round changes, in its heading
     :param intro: the paragraph that says why these changes, fixed with the round
+    :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
     """
 
     group: str
@@ -82,6 +83,7 @@ class Round:
     baseline_name: str
     title: str
     intro: tuple[str, ...]
+    seeds: frozenset[int] = frozenset({0, 1, 2})
 
 
 THIRD_ROUND = Round(
@@ -456,6 +458,8 @@ def round_section(
         *(line.replace("{budget}", _k(budget)) for line in round_.intro),
         "",
     ]
+    # the round's changes on its own seeds; the baseline (runs of an earlier stage) on every seed it has
+    settings = {key: runs.only(round_.seeds) if key[1] in variants else runs for key, runs in settings.items()}
     ranking: dict[str, dict[str, float]] = {}
     for env in ENVS:
         rows, table = screen_rows(

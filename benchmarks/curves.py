@@ -33,6 +33,19 @@ class Runs:
     def n(self) -> int:
         return len(self.seeds)
 
+    def only(self, seeds: set[int] | frozenset[int]) -> Runs:
+        """These runs restricted to ``seeds``."""
+        keep = [i for i, seed in enumerate(self.seeds) if seed in seeds]
+        return Runs(
+            self.algo,
+            self.variant,
+            self.env,
+            [self.seeds[i] for i in keep],
+            [self.lengths[i] for i in keep],
+            [self.curves[i] for i in keep],
+            [self.train_times[i] for i in keep],
+        )
+
 
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
     """Every finished 1-process run at least ``budget`` steps long, one per seed: the run of exactly that length where a

@@ -177,6 +177,8 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     assert ablation.ablation_variants(sweep_file) == {"screened"}  # the round is a family of its own
     assert ablation.round_variants(sweep_file, ablation.THIRD_ROUND) == {"better", "worse"}
     out = tmp_path / "ablation.md"
+    # a later stage's seed of a change (a 1M-step run) stays out of the round's tests
+    write_run(results, "ppokfac", "worse", "Hopper-v5", 3, 1_000_000, 99_999)
     settings = ablation.load(results, 500_000)
     ablation.write_page(
         settings,
@@ -192,6 +194,7 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     hopper = third.split("### Hopper-v5")[1].split("###")[0]
     row = next(line for line in hopper.splitlines() if line.startswith("| better |"))
     assert f"], {judging.holm(p_values)[0]:.2f} |" in row and "| 255 [" in row
+    assert "| worse | 3 | 128 [" in hopper
     # ΔAUC / |PPOSGD's AUC|: 255 / 510 and −127.5 / 510, the mean over the environments beside them
     outcome = third.split("### The third round's outcome")[1]
     assert outcome.index("| better | 0.50 | 0.50 | 0.50 | 0.50 |") < outcome.index("| worse | -0.25 | -0.25 | -0.25 | -0.25 |")
