@@ -27,6 +27,13 @@ curve is rank 0's: ``timesteps`` counts every rank's steps, ``mean_return`` and 
 episodes, a sample of the same policy, and ``train_time`` is rank 0's. Such a run takes N of the ``--jobs`` (all
 of them, and runs alone, where ``--jobs`` is below N).
 
+A group with ``eval_freq: N`` also evaluates the policy every N steps (counted as ``timesteps``, at the end of the
+first iteration past each multiple) on an environment of its own: ``eval_episodes`` (default 10) episodes of the
+deterministic policy (the Gaussian's mean), observations normalized with the training statistics of that moment,
+raw rewards, as SB3's ``EvalCallback`` and the TD3 paper's evaluations do. Rows go to ``<name>.eval.csv``:
+``timesteps``, ``mean_return``, ``std_return``, ``episodes``. Evaluating draws nothing from the training's random
+streams, so a run's curve is the same with or without it.
+
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
 unfinished run starts over. A ``.lock`` file marks a run in progress, so that two sweeps can share the work.
@@ -39,6 +46,7 @@ unfinished run starts over. A ``.lock`` file marks a run in progress, so that tw
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import json
@@ -68,6 +76,7 @@ FIELDS = [
     "trust_scale",
     "policy_std",
 ]
+EVAL_FIELDS = ["timesteps", "mean_return", "std_return", "episodes"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +88,9 @@ class Run:
     variant: str = "default"
     overrides: dict[str, Any] = field(default_factory=dict, hash=False, compare=False)
     world_size: int = 1
+    # evaluation leaves the training as it is: not part of a run's identity
+    eval_freq: int = field(default=0, hash=False, compare=False)
+    eval_episodes: int = field(default=10, hash=False, compare=False)
 
     @property
     def name(self) -> str:
@@ -127,13 +139,19 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
         world_size = group.get("world_size", 1)
         if not isinstance(world_size, int) or isinstance(world_size, bool) or world_size < 1:
             raise SystemExit(f"group {group_name!r}: invalid world_size={world_size!r}; allowed: an integer >= 1")
+        eval_freq, eval_episodes = group.get("eval_freq", 0), group.get("eval_episodes", 10)
+        for key, value, least in (("eval_freq", eval_freq, 0), ("eval_episodes", eval_episodes, 1)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < least:
+                raise SystemExit(f"group {group_name!r}: invalid {key}={value!r}; allowed: an integer >= {least}")
         # environments outermost: an environment's seeds finish together, so its comparisons come first
         for env in group["envs"]:
             for seed in group["seeds"]:
                 for variant, overrides in variants.items():
                     for algo in group["algos"]:
                         settings = _merge(base.get(algo, {}), overrides or {})
-                        run = Run(algo, env, seed, int(group["n_timesteps"]), variant, settings, world_size)
+                        run = Run(
+                            algo, env, seed, int(group["n_timesteps"]), variant, settings, world_size, eval_freq, eval_episodes
+                        )
                         runs.setdefault(run)
     return list(runs)
 
@@ -153,7 +171,9 @@ def run_one(run: Run, results: Path) -> None:
     import numpy as np
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.utils import obs_as_tensor
+    from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 
     import sb3_kfac
     from sb3_kfac.common.kfac_update import mean_kl
@@ -167,11 +187,12 @@ def run_one(run: Run, results: Path) -> None:
     class CurveWriter(BaseCallback):
         """One row per iteration, written when the iteration's train() is over (SB3 has no event after it)."""
 
-        def __init__(self, file: Any) -> None:
+        def __init__(self, file: Any, evaluation: Evaluation | None) -> None:
             super().__init__()
             self.writer = csv.DictWriter(file, FIELDS)
             self.file = file
             self.iterations = 0
+            self.evaluation = evaluation
 
         def _write(self) -> None:
             model = self.model
@@ -195,6 +216,8 @@ def run_one(run: Run, results: Path) -> None:
                 }
             )
             self.file.flush()
+            if self.evaluation is not None:
+                self.evaluation.if_due(model, model.num_timesteps * world_size)
 
         def _on_training_start(self) -> None:
             self.n_episodes = 0
@@ -210,7 +233,38 @@ def run_one(run: Run, results: Path) -> None:
         def _on_training_end(self) -> None:
             self._write()
 
-    with tempfile.TemporaryDirectory() as log_folder:
+    class Evaluation:
+        """The deterministic policy's return on an environment of its own, every ``run.eval_freq`` steps."""
+
+        def __init__(self, env: VecEnv, file: Any) -> None:
+            self.env = env
+            self.writer = csv.DictWriter(file, EVAL_FIELDS)
+            self.writer.writeheader()
+            self.file = file
+            self.due = run.eval_freq
+            self.last: float | None = None
+
+        def if_due(self, model: Any, timesteps: int) -> None:
+            if timesteps < self.due:
+                return
+            while self.due <= timesteps:
+                self.due += run.eval_freq
+            sync_envs_normalization(model.get_env(), self.env)  # the training's observation statistics of now
+            returns, _ = evaluate_policy(
+                model, self.env, n_eval_episodes=run.eval_episodes, deterministic=True, return_episode_rewards=True
+            )
+            self.last = float(np.mean(returns))
+            self.writer.writerow(
+                {
+                    "timesteps": timesteps,
+                    "mean_return": f"{self.last:.4f}",
+                    "std_return": f"{np.std(returns):.4f}",
+                    "episodes": len(returns),
+                }
+            )
+            self.file.flush()
+
+    with tempfile.TemporaryDirectory() as log_folder, contextlib.ExitStack() as files:
         manager = KFACExperimentManager(
             argparse.Namespace(**asdict(run)),
             run.algo,
@@ -245,13 +299,19 @@ def run_one(run: Run, results: Path) -> None:
                 measured_kl[0] = mean_kl(old, policy_distribution())
 
         model.train = train  # type: ignore[method-assign]
+        evaluation = None
+        if run.eval_freq and manager.is_main:
+            eval_file = files.enter_context(open(run.path(results, ".eval.csv"), "w", newline=""))
+            evaluation = Evaluation(manager.create_envs(1, eval_env=True), eval_file)
         # a data-parallel run's other ranks write nothing
         with open(run.path(results, ".csv") if manager.is_main else os.devnull, "w", newline="") as file:
-            writer = CurveWriter(file)
+            writer = CurveWriter(file, evaluation)
             writer.writer.writeheader()
             # a data-parallel run's manager has divided n_timesteps over the ranks
             model.learn(manager.n_timesteps, callback=writer)
         model.env.close()
+        if evaluation is not None:
+            evaluation.env.close()
         returns = [info["r"] for info in model.ep_info_buffer]
     if torch.distributed.is_initialized():
         torch.distributed.barrier()  # no rank tears gloo down while another still talks to it
@@ -263,6 +323,7 @@ def run_one(run: Run, results: Path) -> None:
         **asdict(run),
         "name": run.name,
         "final_return": float(np.mean(returns)) if returns else None,
+        **({} if evaluation is None else {"final_eval_return": evaluation.last}),
         "timesteps": model.num_timesteps * world_size,
         "iterations": writer.iterations,
         "wall_time": time.perf_counter() - start,

@@ -93,6 +93,43 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
     assert "[1/1] finished pposgd__Pendulum-v1__small__4k__s0" in resumed
 
 
+def test_a_sweep_s_evaluations_leave_the_training_as_it_was(tmp_path):
+    group = "    algos: [ppokfac]\n    envs: [Pendulum-v1]\n    seeds: [0]\n    n_timesteps: 6144\n"
+    spec = tmp_path / "eval.yml"
+    spec.write_text(f"groups:\n  plain:\n{group}  evaluated:\n{group}    eval_freq: 4000\n    eval_episodes: 3\n")
+    curves = {}
+    for name in ("plain", "evaluated"):
+        results = tmp_path / name
+        command = [sys.executable, str(BENCHMARKS / "sweep.py"), str(spec), "--results", str(results), "--groups", name]
+        subprocess.run(command, capture_output=True, text=True, check=True)
+        curves[name] = _rows(results / "ppokfac__Pendulum-v1__default__6k__s0.csv")
+    timing = ("wall_time", "train_time")
+    assert [{k: v for k, v in r.items() if k not in timing} for r in curves["evaluated"]] == [
+        {k: v for k, v in r.items() if k not in timing} for r in curves["plain"]
+    ]
+    assert not (tmp_path / "plain" / "ppokfac__Pendulum-v1__default__6k__s0.eval.csv").exists()
+    # due at 4000: at the end of the first iteration past it (2048 steps each); the next, 8000, is past the run
+    evaluations = _rows(tmp_path / "evaluated" / "ppokfac__Pendulum-v1__default__6k__s0.eval.csv")
+    assert [int(r["timesteps"]) for r in evaluations] == [4096]
+    assert [int(r["episodes"]) for r in evaluations] == [3]
+    # Pendulum's return per 200-step episode lies in [-16.27 * 200, 0]
+    assert all(-3300 < float(r["mean_return"]) <= 0 and float(r["std_return"]) >= 0 for r in evaluations)
+    summary = json.loads((tmp_path / "evaluated" / "ppokfac__Pendulum-v1__default__6k__s0.json").read_text())
+    assert summary["final_eval_return"] == pytest.approx(float(evaluations[-1]["mean_return"]), abs=1e-3)
+    assert summary["eval_freq"] == 4000 and summary["eval_episodes"] == 3
+
+
+def test_a_sweep_group_s_evaluation_settings_are_checked(tmp_path):
+    spec = tmp_path / "bad.yml"
+    for key, value in (("eval_freq", -1), ("eval_episodes", 0), ("eval_freq", "often")):
+        spec.write_text(
+            f"groups:\n  g:\n    algos: [ppokfac]\n    envs: [Pendulum-v1]\n    seeds: [0]\n    n_timesteps: 4096\n"
+            f"    {key}: {value}\n"
+        )
+        with pytest.raises(SystemExit, match=f"invalid {key}="):
+            sweep.load_sweep(spec, None)
+
+
 def test_a_run_held_by_a_live_sweep_is_left_to_it(tmp_path):
     run = sweep.Run("ppokfac", "Pendulum-v1", 0, 4096)
     tmp_path.joinpath(f"{run.name}.lock").write_text(str(subprocess.os.getpid()))  # this process: alive
