@@ -35,8 +35,9 @@ raw rewards, as SB3's ``EvalCallback`` and the TD3 paper's evaluations do. Rows 
 streams, so a run's curve is the same with or without it.
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
-a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped. An
-unfinished run starts over. A ``.lock`` file marks a run in progress, so that two sweeps can share the work.
+a run with a ``.json`` (and its ``.eval.csv``, where its group asks for evaluations) is skipped when the sweep is
+started again, so a sweep resumes where it stopped. An unfinished run starts over. A ``.lock`` file marks a run in
+progress, so that two sweeps can share the work.
 
     python benchmarks/sweep.py benchmarks/sweeps/report.yml                 # every group
     python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups epochs --jobs 1
@@ -100,6 +101,11 @@ class Run:
     def path(self, results: Path, suffix: str) -> Path:
         return results / f"{self.name}{suffix}"
 
+    def finished(self, results: Path) -> bool:
+        """Its summary is written, and its evaluations where it asks for them: a run finished without them is run
+        again (its curve comes out the same)."""
+        return self.path(results, ".json").exists() and (not self.eval_freq or self.path(results, ".eval.csv").exists())
+
 
 # settings that are dicts of their own: a variant's keys go into the base's dict, not in place of it
 NESTED = ("kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
@@ -130,7 +136,7 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
     unknown = set(groups or []) - set(spec)
     if unknown:
         raise SystemExit(f"unknown group(s) {sorted(unknown)}; allowed: {sorted(spec)}")
-    runs: dict[Run, None] = {}
+    runs: dict[Run, Run] = {}
     for group_name, group in spec.items():
         if groups and group_name not in groups:
             continue
@@ -152,8 +158,10 @@ def load_sweep(path: Path, groups: list[str] | None) -> list[Run]:
                         run = Run(
                             algo, env, seed, int(group["n_timesteps"]), variant, settings, world_size, eval_freq, eval_episodes
                         )
-                        runs.setdefault(run)
-    return list(runs)
+                        found = runs.get(run)
+                        if found is None or (run.eval_freq and not found.eval_freq):  # the same run, evaluated
+                            runs[run] = run
+    return list(runs.values())
 
 
 # ---------------------------------------------------------------------------------------------- one run (child)
@@ -180,6 +188,9 @@ def run_one(run: Run, results: Path) -> None:
     from sb3_kfac.zoo.exp_manager import KFACExperimentManager
 
     torch.set_num_threads(1)
+    if int(os.environ.get("RANK", "0")) == 0:
+        # a run finished before without its evaluations runs again: until it is over, it is not finished
+        run.path(results, ".json").unlink(missing_ok=True)
     start = time.perf_counter()
     train_time = [0.0]
     measured_kl: list[float | None] = [None]
@@ -381,7 +392,7 @@ def _progress(run: Run, results: Path) -> int:
 
 def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int:
     results.mkdir(parents=True, exist_ok=True)
-    pending = [r for r in runs if not r.path(results, ".json").exists()]
+    pending = [r for r in runs if not r.finished(results)]
     to_do = len(pending)
     print(f"{len(runs)} runs, {len(runs) - to_do} finished before, {to_do} to do, {jobs} at a time")
     running: dict[Run, tuple[subprocess.Popen, float]] = {}
@@ -393,7 +404,7 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
         while pending or running:
             while pending and sum(r.world_size for r in running) + min(pending[0].world_size, jobs) <= jobs:
                 run = pending.pop(0)
-                if run.path(results, ".json").exists() or not _take(run, results):
+                if run.finished(results) or not _take(run, results):
                     continue
                 command = [sys.executable, __file__, "--run-one", json.dumps(asdict(run)), "--results", str(results)]
                 if run.world_size > 1:
@@ -412,7 +423,7 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
                 del running[run]
                 run.path(results, ".lock").unlink(missing_ok=True)
                 minutes = (time.time() - began) / 60
-                if process.returncode == 0 and run.path(results, ".json").exists():
+                if process.returncode == 0 and run.finished(results):
                     done += 1
                     final = json.loads(run.path(results, ".json").read_text())["final_return"]
                     print(f"[{done}/{to_do}] finished {run.name} in {minutes:.1f} min: final return {final}", flush=True)
@@ -452,7 +463,7 @@ def main() -> None:
     runs = load_sweep(args.sweep_file, args.groups)
     if args.list:
         for run in runs:
-            state = "done" if run.path(args.results, ".json").exists() else "todo"
+            state = "done" if run.finished(args.results) else "todo"
             print(f"{state}  {run.name}  {run.overrides or ''}")
         return
     raise SystemExit(1 if sweep(runs, args.results, args.jobs, args.status_every) else 0)
