@@ -107,7 +107,30 @@ THIRD_ROUND = Round(
         "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
     ),
 )
-ROUNDS = (THIRD_ROUND,)
+FOURTH_ROUND = Round(
+    "screen_over_delta_0_02",
+    "fourth",
+    ("ppokfac", "kfac_critic_5+delta_0.02"),
+    "δ 0.02",
+    "changes over the third round's choice",
+    (
+        "Two changes over the third round's choice (`kfac_critic_5+delta_0.02`; `benchmarks/sweeps/ablation.yml`, group",
+        "`screen_over_delta_0_02`):",
+        "",
+        "- `kfac_critic_5+delta_0.02+weight_decay_damping`: the policy's weight decay (3e-4) in the damping only,",
+        "  as the reference's K-FAC (old_acktr_cont's `kfac.py`) has it, with no L2 term in the gradient. With the L2",
+        "  term the weights are pulled to 0 by about η·wd/λ per step along the flattest directions of the Fisher.",
+        "- `kfac_critic_5+delta_0.04`: δ 0.04 with `kl_clip` 0.04. From δ 0.01 to 0.02 Reacher's AUC at 500k rose",
+        "  from −18.7 to −14.3, and between 200k and 500k steps on Reacher PPOSGD's KL per update has the quartiles",
+        "  0.022/0.028/0.035 (5 seeds) where δ 0.02 holds it at 0.014/0.017/0.021 (3 seeds).",
+        "",
+        "Each is tested against δ 0.02's runs at {budget} (every seed they have), as the third round tests against",
+        "0.4.0's defaults, a family of its own. **The rule** (fixed before the round's runs): the change with the",
+        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to a 1M-step, 5-seed stage, if",
+        "that mean is above 0; otherwise none does.",
+    ),
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND)
 
 
 # ---------------------------------------------------------------------------------------------------------- page
@@ -473,7 +496,7 @@ def round_section(
         )
         lines += [f"### {env}", ""]
         if not rows:
-            lines += [f"*(the {round_.baseline_name} or PPOSGD have fewer than 3 seeds here)*", ""]
+            lines += [f"*({round_.baseline_name} or PPOSGD: fewer than 3 seeds here)*", ""]
             continue
         lines += table
         name = f"{round_.ordinal}_{env.split('-')[0].lower()}.png"
@@ -661,11 +684,14 @@ def write_page(
     lines.append("")
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
+    # the third round's 1M-step stage follows the third round, before the rounds built on its choice
+    stage = third_round_final_section(final, third_round_final, FINAL_BUDGET, figures) if third_round_final and final else []
     for round_, changes in rounds:
         if changes:
             lines += round_section(settings, budget, round_, changes, figures)
-    if third_round_final and final is not None:
-        lines += third_round_final_section(final, third_round_final, FINAL_BUDGET, figures)
+        if round_ is THIRD_ROUND:
+            lines, stage = lines + stage, []
+    lines += stage
     lines += [
         "## How to replicate",
         "",

@@ -173,8 +173,10 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
         "groups:\n  screen:\n    n_timesteps: 500000\n    variants:\n      screened: {}\n"
         f"  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
         "      worse: {}\n"
+        f"  {ablation.FOURTH_ROUND.group}:\n    n_timesteps: 500000\n    variants:\n      later: {{}}\n"
     )
-    assert ablation.ablation_variants(sweep_file) == {"screened"}  # the round is a family of its own
+    assert ablation.ablation_variants(sweep_file) == {"screened"}  # each round is a family of its own
+    assert ablation.round_variants(sweep_file, ablation.FOURTH_ROUND) == {"later"}
     assert ablation.round_variants(sweep_file, ablation.THIRD_ROUND) == {"better", "worse"}
     out = tmp_path / "ablation.md"
     # a later stage's seed of a change (a 1M-step run) stays out of the round's tests

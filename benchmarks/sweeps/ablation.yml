@@ -154,7 +154,7 @@ groups:
     seeds: [0, 1, 2]
     n_timesteps: 500000
     variants:
-      kfac_critic_5+delta_0.02:
+      kfac_critic_5+delta_0.02: &delta_0_02
         critic_fit: kfac
         critic_kfac_kwargs: {weight_decay_mode: damping}
         n_critic_epochs: 5
@@ -166,6 +166,43 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         n_epochs: 4
+  # The third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults (the second stage's runs).
+  # The rule, fixed before these runs: PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above
+  # 0.4.0's defaults' on more of the three environments; otherwise 0.4.0's defaults stay (docs/ablation.md).
+  final_over_0_4:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.02: *delta_0_02
+  # The fourth round: changes over the third round's choice, tested against its 500k-step runs (every seed they
+  # have). The reference's K-FAC (old_acktr_cont's kfac.py) adds the policy's weight decay (3e-4) to the damping of
+  # its weight blocks only, with no L2 term in the loss; the actor here adds 3e-4·θ to every gradient as well, which
+  # pulls the weights to 0 by about lr·wd/λ per step along the flattest directions of the Fisher. And δ 0.04: from
+  # δ 0.01 to 0.02 Reacher's AUC rose from -18.7 to -14.3, and between 200k and 500k steps on Reacher PPOSGD's KL
+  # per update has the quartiles 0.022/0.028/0.035 (5 seeds), δ 0.02's 0.014/0.017/0.021 (3 seeds). The rule, fixed before the round's runs: as the third
+  # round's, with the third round's choice in place of 0.4.0's defaults.
+  screen_over_delta_0_02:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.02+weight_decay_damping:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {kl_clip: 0.02, weight_decay_mode: damping}
+      kfac_critic_5+delta_0.04:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.04}
+        kfac_kwargs: {kl_clip: 0.04}
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
