@@ -36,7 +36,18 @@ import yaml
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from curves import GRID_STEP, MEASURES, Runs, at, grid, load, max_average, per_seed, train_time  # noqa: E402
+from curves import (  # noqa: E402
+    GRID_STEP,
+    MEASURES,
+    Runs,
+    at,
+    grid,
+    load,
+    max_average,
+    max_average_evaluation,
+    per_seed,
+    train_time,
+)
 from judging import ALPHA, gap_closed, holm, mean_ci, not_inferior, relative_change, verdict, welch  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -366,8 +377,9 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
     """ACKTR's defaults and candidates at ``budget`` steps beside the TD3 paper's ACKTR figures."""
     variants = ["default", *sorted(variant for algo, variant in candidates if algo == "acktr")]
     lines = [
-        f"| env | setting | seeds | AUC mean | R@{_k(budget)} mean [95% CI] | max average return | published (TD3 paper) |",
-        "|---|---|---|---|---|---|---|",
+        f"| env | setting | seeds | AUC mean | R@{_k(budget)} mean [95% CI] | max average return | max average evaluation "
+        "return | published (TD3 paper) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for env, published in PUBLISHED_ACKTR.items():
         for variant in variants:
@@ -378,7 +390,9 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
             low, high = mean_ci(end)
             name = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
             cells = [env, name, str(runs.n), fmt(per_seed(runs, budget, "auc").mean())]
-            cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget)), f"{published:g}"]
+            evaluated = max_average_evaluation(runs, budget)
+            cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget))]
+            cells += ["—" if evaluated is None else fmt(evaluated), f"{published:g}"]
             lines.append("| " + " | ".join(cells) + " |")
     return lines + [""] + acktr_log_std_rule(settings, budget)
 
@@ -458,8 +472,10 @@ def final_section(
         "ACKTR (PPOKFAC's update with one epoch and A2C's loss) with the same changes, on the environments where",
         "the TD3 paper (Fujimoto et al. 2018, Table 1) gives the ACKTR of openai/baselines: there the maximum over",
         "the learning curve of the average over 10 seeds of evaluation returns, on the v1 environments. Ours: the",
-        "mean return of the last 100 training episodes on v5, and the maximum of its mean over seeds. A rough",
-        "scale, not a test: the versions, the measure and the seeds differ.",
+        "mean return of the last 100 training episodes on v5, and the maximum of its mean over seeds; and, where a",
+        "run's group evaluates it (`eval_freq`), the TD3 paper's own measure: the maximum over the evaluations of",
+        "their mean over seeds, 10 episodes of the deterministic policy every 10k steps (theirs: every 5k). A rough",
+        "scale, not a test: the versions and the seeds differ.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)

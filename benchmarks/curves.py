@@ -28,6 +28,9 @@ class Runs:
     lengths: list[int] = field(default_factory=list)
     curves: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, mean_return)
     train_times: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, seconds in train())
+    # (the multiple of the evaluation period each stands for, mean return of the deterministic policy's evaluation
+    # episodes); empty where a run was not evaluated
+    evaluations: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     @property
     def n(self) -> int:
@@ -44,13 +47,15 @@ class Runs:
             [self.lengths[i] for i in keep],
             [self.curves[i] for i in keep],
             [self.train_times[i] for i in keep],
+            [self.evaluations[i] for i in keep],
         )
 
 
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
     """Every finished 1-process run at least ``budget`` steps long, one per seed: the run of exactly that length where a
     seed has one, else its shortest longer run (read up to ``budget``)."""
-    found: dict[tuple[str, str, str], list[tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]]] = {}
+    Curve = tuple[np.ndarray, np.ndarray]
+    found: dict[tuple[str, str, str], list[tuple[int, int, Curve, Curve, Curve]]] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
         # a data-parallel run (world_size > 1) is another setting than the 1-process run of the same name
@@ -62,16 +67,26 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
         curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
         timed = [r for r in rows if r.get("train_time")]
         times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
+        evaluated = []
+        if summary_path.with_suffix(".eval.csv").exists():
+            with open(summary_path.with_suffix(".eval.csv")) as file:
+                evaluated = list(csv.DictReader(file))
+        evaluations = (np.array([float(r["due"]) for r in evaluated]), np.array([float(r["mean_return"]) for r in evaluated]))
         key = (summary["algo"], summary["variant"], summary["env"])
-        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times))
+        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times, evaluations))
     settings = {}
     for key, runs in found.items():
-        by_seed: dict[int, tuple[int, int, tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]] = {}
+        by_seed: dict[int, tuple[int, int, Curve, Curve, Curve]] = {}
         for run in sorted(runs, key=lambda r: -r[0]):  # shortest last: it wins
             by_seed[run[1]] = run
         chosen = [by_seed[seed] for seed in sorted(by_seed)]
         settings[key] = Runs(
-            *key, [r[1] for r in chosen], [r[0] for r in chosen], [r[2] for r in chosen], [r[3] for r in chosen]
+            *key,
+            [r[1] for r in chosen],
+            [r[0] for r in chosen],
+            [r[2] for r in chosen],
+            [r[3] for r in chosen],
+            [r[4] for r in chosen],
         )
     return settings
 
@@ -108,6 +123,18 @@ def at(runs: Runs, step: int) -> np.ndarray:
 def max_average(runs: Runs, budget: int) -> float:
     """The maximum over the grid of the mean curve over seeds: the TD3 paper's "max average return"."""
     return float(np.array([np.interp(grid(budget), *curve) for curve in runs.curves]).mean(0).max())
+
+
+def max_average_evaluation(runs: Runs, budget: int) -> float | None:
+    """The maximum over the evaluations due up to ``budget`` of their mean over seeds: the TD3 paper's "max average
+    return", read on the deterministic policy's evaluation episodes; None unless every seed was evaluated there."""
+    if not runs.n:
+        return None
+    common = set.intersection(*({int(d) for d in due if d <= budget} for due, _ in runs.evaluations))
+    if not common:
+        return None
+    means = [np.mean([returns[due == d][0] for due, returns in runs.evaluations]) for d in sorted(common)]
+    return float(max(means))
 
 
 def train_time(runs: Runs, budget: int) -> float | None:

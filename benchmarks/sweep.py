@@ -31,8 +31,8 @@ A group with ``eval_freq: N`` also evaluates the policy every N steps (counted a
 first iteration past each multiple) on an environment of its own: ``eval_episodes`` (default 10) episodes of the
 deterministic policy (the Gaussian's mean), observations normalized with the training statistics of that moment,
 raw rewards, as SB3's ``EvalCallback`` and the TD3 paper's evaluations do. Rows go to ``<name>.eval.csv``:
-``timesteps``, ``mean_return``, ``std_return``, ``episodes``. Evaluating draws nothing from the training's random
-streams, so a run's curve is the same with or without it.
+``due`` (the multiple of N it stands for), ``timesteps``, ``mean_return``, ``std_return``, ``episodes``.
+Evaluating draws nothing from the training's random streams, so a run's curve is the same with or without it.
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
 a run with a ``.json`` (and its ``.eval.csv``, where its group asks for evaluations) is skipped when the sweep is
@@ -77,7 +77,7 @@ FIELDS = [
     "trust_scale",
     "policy_std",
 ]
-EVAL_FIELDS = ["timesteps", "mean_return", "std_return", "episodes"]
+EVAL_FIELDS = ["due", "timesteps", "mean_return", "std_return", "episodes"]
 
 
 @dataclass(frozen=True)
@@ -258,6 +258,7 @@ def run_one(run: Run, results: Path) -> None:
         def if_due(self, model: Any, timesteps: int) -> None:
             if timesteps < self.due:
                 return
+            due = self.due
             while self.due <= timesteps:
                 self.due += run.eval_freq
             sync_envs_normalization(model.get_env(), self.env)  # the training's observation statistics of now
@@ -267,6 +268,7 @@ def run_one(run: Run, results: Path) -> None:
             self.last = float(np.mean(returns))
             self.writer.writerow(
                 {
+                    "due": due,
                     "timesteps": timesteps,
                     "mean_return": f"{self.last:.4f}",
                     "std_return": f"{np.std(returns):.4f}",

@@ -132,7 +132,7 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
     assert against.count(": ahead") == 6  # every level above the defaults' 500, in both measures
     acktr = stage.split("### ACKTR")[1]
     # the maximum of the mean curve of 2500, 2501, 2502 at its end; the published 2428 beside it
-    assert "| Hopper-v5 | ACKTR candidate | 3 | 1263 | 2501 [" in acktr and "| 2501 | 2428 |" in acktr  # AUC: 0.505 x 2501
+    assert "| Hopper-v5 | ACKTR candidate | 3 | 1263 | 2501 [" in acktr and "| 2501 | — | 2428 |" in acktr  # AUC: 0.505 x 2501
     assert (tmp_path / "ablation" / "final_hopper.png").is_file()
     # a comparison short of its seeds gets no verdict
     for seed in (3, 4):
@@ -294,3 +294,27 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, set(), third_round_final={"choice"})
     assert "*(`choice`: waiting for 5 seeds on every environment)*" in out.read_text()
+
+
+def test_the_acktr_table_reads_the_td3_paper_s_measure_on_the_evaluations(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    peaks = {0: 3000.0, 1: 1000.0, 2: 2000.0}  # each seed's best evaluation, at different times
+    for seed, peak in peaks.items():
+        write_run(results, "acktr", "candidate", "Hopper-v5", seed, 1_000_000, 2000)
+        with open(results / f"acktr__Hopper-v5__candidate__1000k__s{seed}.eval.csv", "w", newline="") as file:
+            writer = csv.DictWriter(file, ["due", "timesteps", "mean_return", "std_return", "episodes"])
+            writer.writeheader()
+            for due in range(500_000, 1_500_001, 500_000):  # the last is past the budget: left out
+                value = peak if due == 500_000 * (seed + 1) else 0.0
+                writer.writerow(dict(due=due, timesteps=due + 1024, mean_return=value, std_return=0, episodes=10))
+    runs = ablation.load(results, 1_000_000)[("acktr", "candidate", "Hopper-v5")]
+    # at 500k: (3000 + 0 + 0) / 3; at 1M: (0 + 1000 + 0) / 3; at 1.5M (past the budget): 2000 / 3
+    assert curves.max_average_evaluation(runs, 1_000_000) == pytest.approx(1000.0)
+    assert curves.max_average_evaluation(runs, 1_500_000) == pytest.approx(1000.0)
+    lines = ablation.acktr_rows(ablation.load(results, 1_000_000), {("acktr", "candidate")}, 1_000_000)
+    row = next(line for line in lines if "| ACKTR candidate |" in line)
+    assert row.endswith("| 2000 | 1000 | 2428 |")
+    # a seed without evaluations: no such measure
+    (results / "acktr__Hopper-v5__candidate__1000k__s1.eval.csv").unlink()
+    assert curves.max_average_evaluation(ablation.load(results, 1_000_000)[("acktr", "candidate", "Hopper-v5")], 10**6) is None

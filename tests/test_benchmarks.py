@@ -110,7 +110,7 @@ def test_a_sweep_s_evaluations_leave_the_training_as_it_was(tmp_path):
     assert not (tmp_path / "plain" / "ppokfac__Pendulum-v1__default__6k__s0.eval.csv").exists()
     # due at 4000: at the end of the first iteration past it (2048 steps each); the next, 8000, is past the run
     evaluations = _rows(tmp_path / "evaluated" / "ppokfac__Pendulum-v1__default__6k__s0.eval.csv")
-    assert [int(r["timesteps"]) for r in evaluations] == [4096]
+    assert [int(r["due"]) for r in evaluations] == [4000] and [int(r["timesteps"]) for r in evaluations] == [4096]
     assert [int(r["episodes"]) for r in evaluations] == [3]
     # Pendulum's return per 200-step episode lies in [-16.27 * 200, 0]
     assert all(-3300 < float(r["mean_return"]) <= 0 and float(r["std_return"]) >= 0 for r in evaluations)

@@ -204,7 +204,6 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     critic_optimizer: torch.optim.Optimizer | None
     distributed: Distributed | None
     _vec_normalize_sync: SyncVecNormalize | None = None
-    #: the K-FAC settings that ``kfac_kwargs`` completes (PPOKFAC's differ in ``free_curvature``)
 
     def _init_kfac(
         self,
