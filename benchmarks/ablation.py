@@ -73,6 +73,7 @@ DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
 # ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
 ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
+ACKTR_RULE_SEEDS = frozenset({0, 1, 2})
 
 
 @dataclass(frozen=True)
@@ -392,7 +393,7 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
             cells = [env, name, str(runs.n), fmt(per_seed(runs, budget, "auc").mean())]
             evaluated = max_average_evaluation(runs, budget)
             cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget))]
-            cells += ["—" if evaluated is None else fmt(evaluated), f"{published:g}"]
+            cells += ["—" if evaluated is None else f"{fmt(evaluated[0])} ({evaluated[1]} seeds)", f"{published:g}"]
             lines.append("| " + " | ".join(cells) + " |")
     return lines + [""] + acktr_log_std_rule(settings, budget)
 
@@ -401,7 +402,13 @@ def acktr_log_std_rule(settings: dict[tuple[str, str, str], Runs], budget: int) 
     """The rule between ACKTR's two log_std settings, fixed before the exact block's runs: the default becomes the
     one whose mean AUC is higher on more of the three environments."""
     damping, exact = ACKTR_LOG_STD
-    runs = {(v, env): settings.get(("acktr", v, env)) for v in ACKTR_LOG_STD for env in PUBLISHED_ACKTR}
+    # on the seeds the rule was written for: later seeds of a setting (final_acktr_evaluated's) leave it as it was
+    runs = {
+        (v, env): None if found is None else found.only(ACKTR_RULE_SEEDS)
+        for v in ACKTR_LOG_STD
+        for env in PUBLISHED_ACKTR
+        for found in [settings.get(("acktr", v, env))]
+    }
     if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
         return [f"*(the rule between `{damping}` and `{exact}` waits for {MIN_SEEDS} seeds of each on every environment)*", ""]
     ahead = [
@@ -472,10 +479,10 @@ def final_section(
         "ACKTR (PPOKFAC's update with one epoch and A2C's loss) with the same changes, on the environments where",
         "the TD3 paper (Fujimoto et al. 2018, Table 1) gives the ACKTR of openai/baselines: there the maximum over",
         "the learning curve of the average over 10 seeds of evaluation returns, on the v1 environments. Ours: the",
-        "mean return of the last 100 training episodes on v5, and the maximum of its mean over seeds; and, where a",
-        "run's group evaluates it (`eval_freq`), the TD3 paper's own measure: the maximum over the evaluations of",
-        "their mean over seeds, 10 episodes of the deterministic policy every 10k steps (theirs: every 5k). A rough",
-        "scale, not a test: the versions and the seeds differ.",
+        "mean return of the last 100 training episodes on v5, and the maximum of its mean over seeds; and, on the",
+        "seeds whose group evaluates them (`final_acktr_evaluated`), the TD3 paper's own measure: the maximum over the",
+        "evaluations of their mean over those seeds, 10 episodes of the deterministic policy every 10k steps (theirs:",
+        "every 5k). A rough scale, not a test: the versions and the seeds differ.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)

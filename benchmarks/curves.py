@@ -37,7 +37,10 @@ class Runs:
         return len(self.seeds)
 
     def only(self, seeds: set[int] | frozenset[int]) -> Runs:
-        """These runs restricted to ``seeds``."""
+        """These runs restricted to ``seeds``.
+
+        :param seeds: the seeds to keep
+        """
         keep = [i for i, seed in enumerate(self.seeds) if seed in seeds]
         return Runs(
             self.algo,
@@ -125,16 +128,22 @@ def max_average(runs: Runs, budget: int) -> float:
     return float(np.array([np.interp(grid(budget), *curve) for curve in runs.curves]).mean(0).max())
 
 
-def max_average_evaluation(runs: Runs, budget: int) -> float | None:
-    """The maximum over the evaluations due up to ``budget`` of their mean over seeds: the TD3 paper's "max average
-    return", read on the deterministic policy's evaluation episodes; None unless every seed was evaluated there."""
-    if not runs.n:
+def max_average_evaluation(runs: Runs, budget: int) -> tuple[float, int] | None:
+    """The TD3 paper's "max average return" read on the deterministic policy's evaluation episodes: the maximum over
+    the evaluations due up to ``budget`` of their mean over the seeds that were evaluated, and how many those are;
+    None where no seed was.
+
+    :param runs: the runs, some of them evaluated
+    :param budget: the last evaluation period counted (an evaluation is due at a multiple of the period)
+    """
+    evaluated = [(due, returns) for due, returns in runs.evaluations if len(due)]
+    if not evaluated:
         return None
-    common = set.intersection(*({int(d) for d in due if d <= budget} for due, _ in runs.evaluations))
+    common = set.intersection(*({int(d) for d in due if d <= budget} for due, _ in evaluated))
     if not common:
         return None
-    means = [np.mean([returns[due == d][0] for due, returns in runs.evaluations]) for d in sorted(common)]
-    return float(max(means))
+    means = [np.mean([returns[due == d][0] for due, returns in evaluated]) for d in sorted(common)]
+    return float(max(means)), len(evaluated)
 
 
 def train_time(runs: Runs, budget: int) -> float | None:

@@ -35,9 +35,9 @@ raw rewards, as SB3's ``EvalCallback`` and the TD3 paper's evaluations do. Rows 
 Evaluating draws nothing from the training's random streams, so a run's curve is the same with or without it.
 
 A finished run also writes a ``.json`` beside its curve (settings, final return, times, machine, versions);
-a run with a ``.json`` (and its ``.eval.csv``, where its group asks for evaluations) is skipped when the sweep is
-started again, so a sweep resumes where it stopped. An unfinished run starts over. A ``.lock`` file marks a run in
-progress, so that two sweeps can share the work.
+a run with a ``.json`` is skipped when the sweep is started again, so a sweep resumes where it stopped (a run
+finished without evaluations stays so: evaluate new seeds instead). An unfinished run starts over. A ``.lock``
+file marks a run in progress, so that two sweeps can share the work.
 
     python benchmarks/sweep.py benchmarks/sweeps/report.yml                 # every group
     python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups epochs --jobs 1
@@ -102,9 +102,9 @@ class Run:
         return results / f"{self.name}{suffix}"
 
     def finished(self, results: Path) -> bool:
-        """Its summary is written, and its evaluations where it asks for them: a run finished without them is run
-        again (its curve comes out the same)."""
-        return self.path(results, ".json").exists() and (not self.eval_freq or self.path(results, ".eval.csv").exists())
+        """Its summary is written. A run finished without the evaluations a group asks for is not run again: its curve
+        is committed, and a run again would be another sample of it (float rounding differs between versions)."""
+        return self.path(results, ".json").exists()
 
 
 # settings that are dicts of their own: a variant's keys go into the base's dict, not in place of it
@@ -188,9 +188,6 @@ def run_one(run: Run, results: Path) -> None:
     from sb3_kfac.zoo.exp_manager import KFACExperimentManager
 
     torch.set_num_threads(1)
-    if int(os.environ.get("RANK", "0")) == 0:
-        # a run finished before without its evaluations runs again: until it is over, it is not finished
-        run.path(results, ".json").unlink(missing_ok=True)
     start = time.perf_counter()
     train_time = [0.0]
     measured_kl: list[float | None] = [None]

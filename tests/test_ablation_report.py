@@ -239,6 +239,10 @@ def test_the_acktr_rule_takes_the_log_std_setting_with_the_higher_mean_auc_on_mo
     write_run(results, "acktr", exact, "Hopper-v5", 2, 1_000_000, 2502)
     rule = "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000))
     assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{exact}`**" in rule
+    # later seeds of the exact block (an evaluated group's) leave the rule as it was
+    for seed in range(3, 8):
+        write_run(results, "acktr", exact, "InvertedDoublePendulum-v5", seed, 1_000_000, 99_999)
+    assert "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000)) == rule
 
 
 def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
@@ -296,25 +300,27 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     assert "*(`choice`: waiting for 5 seeds on every environment)*" in out.read_text()
 
 
-def test_the_acktr_table_reads_the_td3_paper_s_measure_on_the_evaluations(tmp_path):
+def test_the_acktr_table_reads_the_td3_paper_s_measure_on_the_evaluated_seeds(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    peaks = {0: 3000.0, 1: 1000.0, 2: 2000.0}  # each seed's best evaluation, at different times
+    peaks = {0: 3000.0, 1: 1000.0, 2: 6000.0}  # each seed's best evaluation, at 500k, 1M and 1.5M
     for seed, peak in peaks.items():
         write_run(results, "acktr", "candidate", "Hopper-v5", seed, 1_000_000, 2000)
         with open(results / f"acktr__Hopper-v5__candidate__1000k__s{seed}.eval.csv", "w", newline="") as file:
             writer = csv.DictWriter(file, ["due", "timesteps", "mean_return", "std_return", "episodes"])
             writer.writeheader()
-            for due in range(500_000, 1_500_001, 500_000):  # the last is past the budget: left out
+            for due in range(500_000, 1_500_001, 500_000):
                 value = peak if due == 500_000 * (seed + 1) else 0.0
                 writer.writerow(dict(due=due, timesteps=due + 1024, mean_return=value, std_return=0, episodes=10))
+    write_run(results, "acktr", "candidate", "Hopper-v5", 3, 1_000_000, 2000)  # a seed not evaluated: left out
     runs = ablation.load(results, 1_000_000)[("acktr", "candidate", "Hopper-v5")]
-    # at 500k: (3000 + 0 + 0) / 3; at 1M: (0 + 1000 + 0) / 3; at 1.5M (past the budget): 2000 / 3
-    assert curves.max_average_evaluation(runs, 1_000_000) == pytest.approx(1000.0)
-    assert curves.max_average_evaluation(runs, 1_500_000) == pytest.approx(1000.0)
+    # mean over the 3 evaluated seeds: 1000 at 500k, 333 at 1M, and 2000 at 1.5M, past a budget of 1M
+    assert curves.max_average_evaluation(runs, 1_000_000) == (pytest.approx(1000.0), 3)
+    assert curves.max_average_evaluation(runs, 1_500_000) == (pytest.approx(2000.0), 3)
     lines = ablation.acktr_rows(ablation.load(results, 1_000_000), {("acktr", "candidate")}, 1_000_000)
     row = next(line for line in lines if "| ACKTR candidate |" in line)
-    assert row.endswith("| 2000 | 1000 | 2428 |")
-    # a seed without evaluations: no such measure
-    (results / "acktr__Hopper-v5__candidate__1000k__s1.eval.csv").unlink()
+    assert row.startswith("| Hopper-v5 | ACKTR candidate | 4 |") and row.endswith("| 2000 | 1000 (3 seeds) | 2428 |")
+    # no seed evaluated: no such measure
+    for seed in peaks:
+        (results / f"acktr__Hopper-v5__candidate__1000k__s{seed}.eval.csv").unlink()
     assert curves.max_average_evaluation(ablation.load(results, 1_000_000)[("acktr", "candidate", "Hopper-v5")], 10**6) is None

@@ -117,17 +117,10 @@ def test_a_sweep_s_evaluations_leave_the_training_as_it_was(tmp_path):
     summary = json.loads((tmp_path / "evaluated" / "ppokfac__Pendulum-v1__default__6k__s0.json").read_text())
     assert summary["final_eval_return"] == pytest.approx(float(evaluations[-1]["mean_return"]), abs=1e-3)
     assert summary["eval_freq"] == 4000 and summary["eval_episodes"] == 3
-    # a run finished without evaluations runs again where a group asks for them, its curve the same
+    # a run finished without evaluations is not run again where a group asks for them: its curve is committed
     command = [sys.executable, str(BENCHMARKS / "sweep.py"), str(spec), "--results", str(tmp_path / "plain")]
     listed = subprocess.run(command + ["--list"], capture_output=True, text=True, check=True).stdout.splitlines()
-    assert [line.split()[0] for line in listed] == ["todo"]  # one run: the evaluated group's, not yet evaluated
-    again = subprocess.run(command, capture_output=True, text=True, check=True).stdout
-    assert "1 runs, 0 finished before, 1 to do" in again
-    rerun = _rows(tmp_path / "plain" / "ppokfac__Pendulum-v1__default__6k__s0.csv")
-    assert [{k: v for k, v in r.items() if k not in timing} for r in rerun] == [
-        {k: v for k, v in r.items() if k not in timing} for r in curves["plain"]
-    ]
-    assert _rows(tmp_path / "plain" / "ppokfac__Pendulum-v1__default__6k__s0.eval.csv") == [{**evaluations[0]}]
+    assert [line.split()[0] for line in listed] == ["done"]  # one run, named by both groups
 
 
 def test_a_sweep_group_s_evaluation_settings_are_checked(tmp_path):

@@ -221,13 +221,21 @@ groups:
   # runs then ended at 189, 2041 and 5824 (R@1M; 0.2.0's defaults: 8361, 8212, 8356). The rule between the two settings,
   # written down before these runs: ACKTR's default becomes the one whose mean AUC over 1M steps is higher on more
   # of the three environments (docs/ablation.md, "ACKTR against the published ACKTR").
-  # Evaluated (added after the runs, which then run again with the same curves): the TD3 paper's measure is the
-  # maximum over evaluations of 10 deterministic episodes, every 5k steps there, every 10k here.
   final_acktr_log_std_exact:
     algos: [acktr]
     base: {acktr: *report}
     envs: [InvertedDoublePendulum-v5, Reacher-v5, Hopper-v5]
     seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants: *candidate_exact
+  # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
+  # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
+  # the published ACKTR"). The rule between ACKTR's log_std settings stays on seeds 0-2.
+  final_acktr_evaluated:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [InvertedDoublePendulum-v5, Reacher-v5, Hopper-v5]
+    seeds: [3, 4, 5, 6, 7]
     n_timesteps: 1000000
     eval_freq: 10000
     variants: *candidate_exact
