@@ -312,7 +312,9 @@ def run_one(run: Run, results: Path) -> None:
         evaluation = None
         if run.eval_freq and manager.is_main:
             eval_file = files.enter_context(open(run.path(results, ".eval.csv"), "w", newline=""))
-            evaluation = Evaluation(manager.create_envs(1, eval_env=True), eval_file)
+            eval_env = manager.create_envs(1, eval_env=True)
+            eval_env.seed(run.seed + 100)  # its episodes start apart from the training's, as the TD3 paper's do
+            evaluation = Evaluation(eval_env, eval_file)
         # a data-parallel run's other ranks write nothing
         with open(run.path(results, ".csv") if manager.is_main else os.devnull, "w", newline="") as file:
             writer = CurveWriter(file, evaluation)
