@@ -256,7 +256,8 @@ def test_two_ranks_take_the_update_of_one_process_on_the_union_of_their_samples(
             assert _relative_difference(ranks[0][key][name], value) < 1e-4, name
     assert ranks[0]["kl"] == pytest.approx(reference["kl"], rel=1e-4)
     # η adapted from the global KL, as the one process's KL would adapt it
-    assert ranks[0]["lr"] == pytest.approx(KLAdaptiveLR(delta=0.01).adapted(reference["lr0"], reference["kl"]))
+    delta = (ACKTR if algo == "acktr" else PPOKFAC).trust_region  # each algorithm's default δ
+    assert ranks[0]["lr"] == pytest.approx(KLAdaptiveLR(delta=delta).adapted(reference["lr0"], reference["kl"]))
     if algo != "ppokfac_joint":
         assert ranks[0]["critic_factors"]  # the critic's own K-FAC averaged its statistics too
 

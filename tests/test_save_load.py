@@ -2,6 +2,7 @@
 
 import copy
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -322,3 +323,24 @@ def test_an_acktr_saved_with_log_std_stepped_by_its_damping_keeps_it(tmp_path):
     loaded = ACKTR.load(tmp_path / "acktr.zip")
     assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "damping"
     assert ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64).kfac_optimizer.free_curvature == "exact"  # 0.5.0's default
+
+
+def test_a_model_saved_with_a_trust_region_of_its_own_keeps_it_and_given_others_says_so(tmp_path):
+    """A zip holds δ and kl_clip, so it runs with them whatever the defaults of the version that loads it."""
+    own = dict(adaptive_lr_kwargs=dict(delta=0.05), kfac_kwargs=dict(kl_clip=0.05))
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **own)
+    model.learn(64)
+    model.save(tmp_path / "ppokfac.zip")
+    loaded = PPOKFAC.load(tmp_path / "ppokfac.zip")
+    assert loaded.adaptive_lr_kwargs["delta"] == 0.05
+    assert loaded.kfac_kwargs["kl_clip"] == loaded.kfac_optimizer.param_groups[0]["kl_clip"] == 0.05
+    for algo in (PPOKFAC, ACKTR):  # the defaults: each algorithm's trust region, 0.01 for both
+        fresh = algo("MlpPolicy", "Pendulum-v1", n_steps=64)
+        assert fresh.adaptive_lr_kwargs["delta"] == fresh.kfac_optimizer.param_groups[0]["kl_clip"] == 0.01
+    # other values given to load (rl-zoo3's -i passes the whole YAML entry): they apply, and a warning names them
+    with pytest.warns(UserWarning, match=r"kfac_kwargs given here replace the saved ones: kl_clip 0.01 \(saved: 0.05\)"):
+        moved = PPOKFAC.load(tmp_path / "ppokfac.zip", kfac_kwargs=dict(kl_clip=0.01), adaptive_lr_kwargs=dict(delta=0.01))
+    assert moved.kfac_optimizer.param_groups[0]["kl_clip"] == moved.adaptive_lr_kwargs["delta"] == 0.01
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the saved values given again: nothing to say
+        PPOKFAC.load(tmp_path / "ppokfac.zip", kfac_kwargs=dict(kl_clip=0.05), adaptive_lr_kwargs=dict(delta=0.05))

@@ -21,7 +21,7 @@ from rl_zoo3.utils import ALGOS
 from stable_baselines3.common.vec_env import VecCheckNan, VecFrameStack, VecNormalize, VecTransposeImage
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
-from sb3_kfac.common.kfac_update import ADAPTIVE_LR_DEFAULTS, KFAC_DEFAULTS, KFACAlgorithm
+from sb3_kfac.common.kfac_update import KFACAlgorithm
 from sb3_kfac.zoo import ALGORITHMS, hyperparams_path
 from sb3_kfac.zoo.cli import main
 from sb3_kfac.zoo.exp_manager import KFACExperimentManager
@@ -160,9 +160,9 @@ def test_every_yaml_entry_builds_its_model_and_env(algo, key, tmp_path):
         initial_lr = float(lr.split("_")[1]) if isinstance(lr, str) else lr
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(initial_lr)
         if isinstance(model, KFACAlgorithm):
-            assert model.kfac_kwargs == {**KFAC_DEFAULTS, **entry.get("kfac_kwargs", {})}
+            assert model.kfac_kwargs == {**type(model).kfac_defaults(), **entry.get("kfac_kwargs", {})}
             assert model.adaptive_lr == entry.get("adaptive_lr", True)
-            assert model.adaptive_lr_kwargs == {**ADAPTIVE_LR_DEFAULTS, **entry.get("adaptive_lr_kwargs", {})}
+            assert model.adaptive_lr_kwargs == {**type(model).adaptive_lr_defaults(), **entry.get("adaptive_lr_kwargs", {})}
             # "auto": Atari's CNN is shared by actor and critic, so the two are fitted jointly
             assert model.critic_fit == entry.get("critic_fit", "joint" if key == "atari" else "kfac")
         hidden = [m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")]
@@ -188,7 +188,10 @@ def test_yaml_files_cover_the_report(algo):
             assert v5["learning_rate"] == ("lin_1e-4" if env == "Humanoid" else "lin_3e-4")
         else:
             assert v5["n_steps"] == 2048 and v5["learning_rate"] == 0.03
-            assert v5["adaptive_lr_kwargs"] == {"delta": 0.01}  # the ablation's; the report's is report_settings()
+            # each algorithm's trust region from its ablation; the report's is report_settings()
+            trust_region = CLASSES[algo].trust_region
+            assert v5["adaptive_lr_kwargs"] == {"delta": trust_region}
+            assert v5.get("kfac_kwargs", {}).get("kl_clip", trust_region) == trust_region
             if algo == "ppokfac":
                 assert v5["n_epochs"] == 2 and v5["batch_size"] is None  # two whole-batch K-FAC steps
     assert {"CartPole-v1", "Pendulum-v1", "atari"} <= set(entries)

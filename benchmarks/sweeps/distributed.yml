@@ -15,7 +15,7 @@
   critic_kfac_kwargs: {weight_decay_mode: damping}
   n_critic_epochs: 5
   adaptive_lr_kwargs: {delta: 0.01}
-  kfac_kwargs: {free_curvature: exact}
+  kfac_kwargs: {free_curvature: exact, kl_clip: 0.01}
 groups:
   equal_steps_ppokfac:
     algos: [ppokfac]

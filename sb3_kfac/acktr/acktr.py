@@ -81,6 +81,9 @@ class ACKTR(KFACAlgorithm, A2C):
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
 
+    #: δ 0.01 (the ablation's screen of the update ACKTR shares with PPOKFAC) and kl_clip 0.01, the report's code's
+    trust_region: ClassVar[float] = 0.01
+
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,
         "CnnPolicy": ActorCriticCnnPolicy,

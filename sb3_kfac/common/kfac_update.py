@@ -29,7 +29,7 @@ import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from types import FrameType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import stable_baselines3
@@ -73,7 +73,7 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     stat_decay=0.99,
     damping=1e-2,
-    kl_clip=1e-2,
+    kl_clip=1e-2,  # the report's code's; each algorithm's default is its trust_region
     weight_decay=3e-4,
     inv_update_freq=2,
     max_dense_dim=1024,
@@ -83,10 +83,6 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     free_curvature="exact",
     weight_decay_mode="gradient",
 )
-
-# δ 0.01, not the report's 0.002: with the critic fitted apart, the ablation's choice (docs/ablation.md); the report's
-# settings are report_settings()
-ADAPTIVE_LR_DEFAULTS: dict[str, Any] = dict(delta=0.01)
 
 # what a zip of sb3_kfac 0.2.0 ran with but did not save: its optimizer had no such setting, or its default
 LEGACY_KFAC_SETTINGS: dict[str, Any] = dict(dampening=0.0, free_curvature="exact", weight_decay_mode="gradient")
@@ -190,6 +186,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     policy: ActorCriticPolicy
     rollout_buffer: RolloutBuffer
+    #: the trust region of an update where the caller sets none: the KL-adaptive rule's target δ and the K-FAC step's
+    #: ``kl_clip``, each algorithm's from its ablation (docs/ablation.md); the report's δ is 0.002 (report_settings())
+    trust_region: ClassVar[float] = 0.01
     # set by _init_kfac
     vf_fisher_coef: float
     adaptive_lr: bool
@@ -204,6 +203,16 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     critic_optimizer: torch.optim.Optimizer | None
     distributed: Distributed | None
     _vec_normalize_sync: SyncVecNormalize | None = None
+
+    @classmethod
+    def kfac_defaults(cls) -> dict[str, Any]:
+        """The settings of the actor's K-FAC optimizer that ``kfac_kwargs`` completes."""
+        return {**KFAC_DEFAULTS, "kl_clip": cls.trust_region}
+
+    @classmethod
+    def adaptive_lr_defaults(cls) -> dict[str, Any]:
+        """The settings of :class:`~sb3_kfac.KLAdaptiveLR` that ``adaptive_lr_kwargs`` completes."""
+        return {"delta": cls.trust_region}
 
     def _init_kfac(
         self,
@@ -238,6 +247,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             algorithm, "vf_fisher_coef", vf_fisher_coef, _finite(vf_fisher_coef) and vf_fisher_coef >= 0, "a finite float >= 0"
         )
         kfac_kwargs = _known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
+        kfac_kwargs = {**self.kfac_defaults(), **kfac_kwargs}
         for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
             damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
             # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
@@ -246,7 +256,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 _check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
         allowed_adaptive = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
         adaptive_lr_kwargs = {
-            **ADAPTIVE_LR_DEFAULTS,
+            **self.adaptive_lr_defaults(),
             **_known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive),
         }
         adaptive = KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
@@ -266,7 +276,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.vf_fisher_coef = vf_fisher_coef
         self.adaptive_lr = adaptive_lr
         self.adaptive_lr_kwargs = adaptive_lr_kwargs
-        self.kfac_kwargs = {**KFAC_DEFAULTS, **kfac_kwargs}
+        self.kfac_kwargs = kfac_kwargs
         self.kl_after_update = None
         self.skipped_updates = 0  # updates in a row that took no step
         self.distributed = distributed  # type: ignore[assignment]  # resolved in _setup_model, as load() sets it
@@ -487,9 +497,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             changes = _known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)
             merged = {**self.adaptive_lr_kwargs, **changes}
             KLAdaptiveLR(**merged)
+            _warn_changed(algorithm, "adaptive_lr_kwargs", self.adaptive_lr_kwargs, changes)
             self.adaptive_lr_kwargs = merged
         if "kfac_kwargs" in given:
             changes = _known_keys(algorithm, "kfac_kwargs", given["kfac_kwargs"], KFAC_DEFAULTS, "`learning_rate`")
+            _warn_changed(algorithm, "kfac_kwargs", self.kfac_kwargs, changes)
             self.kfac_kwargs = _apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
         if "critic_kfac_kwargs" in given:
             changes = _known_keys(algorithm, "critic_kfac_kwargs", given["critic_kfac_kwargs"], CRITIC_KFAC_DEFAULTS)
@@ -497,6 +509,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if not isinstance(critic, KFACOptimizer):
                 _check(algorithm, "critic_kfac_kwargs", changes, False, "None unless the model's critic_fit is 'kfac'")
             else:
+                _warn_changed(algorithm, "critic_kfac_kwargs", self.critic_kfac_kwargs, changes)
                 self.critic_kfac_kwargs = _apply_kfac_settings(
                     algorithm, "critic_kfac_kwargs", critic, self.critic_kfac_kwargs, changes
                 )
@@ -795,6 +808,18 @@ def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
     ok = _finite(learning_rate) and learning_rate > 0
     _check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
     return float(learning_rate)
+
+
+def _warn_changed(algorithm: str, name: str, saved: dict[str, Any], changes: dict[str, Any]) -> None:
+    """Say which settings given to ``load`` replace what the model trained with: rl-zoo3's ``-i`` passes its whole
+    YAML entry, whose values may be a later version's defaults."""
+    changed = {key: (saved[key], value) for key, value in changes.items() if key in saved and saved[key] != value}
+    if changed:
+        replaced = ", ".join(f"{key} {new!r} (saved: {old!r})" for key, (old, new) in changed.items())
+        warnings.warn(
+            f"{algorithm}.load: {name} given here replace the saved ones: {replaced}; pass the saved values to keep them",
+            stacklevel=4,
+        )
 
 
 def _apply_kfac_settings(

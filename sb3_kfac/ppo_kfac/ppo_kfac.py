@@ -66,9 +66,10 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.01; the
         report's is 0.002, see :func:`~sb3_kfac.report_settings`), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
-        0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
-        float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact Fisher
-        block; "damping": by the damping alone, as the report's code does), weight_decay_mode "gradient"
+        0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
+        max_dense_dim 1024, float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std
+        preconditioned by its exact Fisher block; "damping": by the damping alone, as the report's code does),
+        weight_decay_mode "gradient"
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
@@ -86,6 +87,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
         :class:`~sb3_kfac.common.distributed.Distributed`; not saved with the model
     :param _init_setup_model: whether to build the network at the creation of the instance
     """
+
+    #: δ 0.01 (the report's: 0.002), the ablation's screen and second stage, and kl_clip 0.01, the report's code's
+    trust_region: ClassVar[float] = 0.01
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,

@@ -5,7 +5,7 @@
 # adapted by the KL rule, K-FAC at ACKTR's defaults: those of the report's code, with the critic fitted apart
 # (5 K-FAC steps per batch), delta 0.01 (the report's: 0.002) and log_std by its exact Fisher block
 # (docs/ablation.md). The report's exact settings: add
-#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact')"
+#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
 # Observations and rewards are normalized (VecNormalize). -v4 and -v5 share one entry through anchors.
 
 HalfCheetah-v5: &mujoco-defaults

@@ -4,11 +4,12 @@
 # ((256, 256) on Humanoid), batches of 2048 steps, 2 epochs, each K-FAC step on the whole batch, initial
 # learning rate 0.03 adapted by the KL rule; with PPOKFAC's defaults where the ablation (docs/ablation.md) chose
 # them over the report's: the critic fitted apart by its own K-FAC (5 steps per batch) and delta 0.01 (the
-# report's: 0.002); log_std by its exact Fisher block, as the report describes. The report's exact settings: add
-#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact')"
-# K-FAC itself (kfac_kwargs) keeps the report's code's settings (momentum 0.9, stat_decay 0.99, damping 1e-2,
-# kl_clip 1e-2, weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized
-# (VecNormalize). The -v4 and -v5 ids share one entry through YAML anchors.
+# report's: 0.002; kfac_kwargs' kl_clip 0.01, the report's code's); log_std by its exact Fisher block, as the
+# report describes. The report's exact settings: add
+#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
+# K-FAC itself (kfac_kwargs) otherwise keeps the report's code's settings (momentum 0.9, stat_decay 0.99, damping
+# 1e-2, weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized (VecNormalize). The
+# -v4 and -v5 ids share one entry through YAML anchors.
 
 HalfCheetah-v5: &mujoco-defaults
   normalize: true
@@ -63,6 +64,7 @@ CartPole-v1:
   critic_fit: joint
   kfac_kwargs:
     free_curvature: exact
+    kl_clip: 0.01
 
 # Pendulum: the critic needs more than 2 steps per batch (2 epochs: -1134 over 3 seeds; 10: about -217)
 Pendulum-v1:
@@ -81,6 +83,7 @@ Pendulum-v1:
   critic_fit: joint
   kfac_kwargs:
     free_curvature: exact
+    kl_clip: 0.01
 
 # Atari (any NoFrameskip-v4 or ALE/...-v5 id): a starting point taken from baselines' ACKTR Atari settings
 # (16 envs, K-FAC's KL clip 1e-3, eigenbases every step, learning rate 0.25 decayed linearly), with PPO's
