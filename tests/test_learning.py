@@ -97,9 +97,10 @@ def test_learns_pendulum_at_short_settings():
     """Pendulum-v1, 4 environments × 512 steps per update, γ 0.9, VecNormalize, 100k steps: the mean training return
     of the last 100 episodes (random play: −1208 over 100 episodes).
 
-    Seeds 0, 1, 2, one torch thread: PPOKFAC −553.3, −359.4, −245.1 (seed 0 on two threads: −368.4). SB3's PPO with rl-zoo3's Pendulum-v1 settings but no gSDE (4 × 1024
-    steps, 10 epochs of 64, learning rate 1e-3, γ 0.9, GAE λ 0.95): −178.3, −206.8, −530.5; with gSDE, seed 0: −408.2.
-    A2C (8 environments, gSDE, γ 0.9) is at −1143.2 on seed 0 after 100k steps: it has no short Pendulum setting here.
+    Seeds 0, 1, 2, one torch thread: PPOKFAC −553.3, −359.4, −245.1 (seed 0 on two threads: −368.4). SB3's PPO with
+    rl-zoo3's Pendulum-v1 settings but no gSDE (4 × 1024 steps, 10 epochs of 64, learning rate 1e-3, γ 0.9, GAE λ
+    0.95): −178.3, −206.8, −530.5; with gSDE, seed 0: −408.2. A2C (8 environments, gSDE, γ 0.9) is at −1143.2 on
+    seed 0 after 100k steps: it has no short Pendulum setting here.
     The threshold sits at about 0.75 of the way from random play to the lowest seed.
     """
     env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=4, seed=0))
