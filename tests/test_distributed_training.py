@@ -272,10 +272,13 @@ def test_ranks_stay_identical_and_merge_vec_normalize_as_one_process(algo, tmp_p
     # VecNormalize's observation statistics: those of one RunningMeanStd fed every rank's observations at once
     expected = RunningMeanStd(shape=ranks[0]["obs_rms"][0].shape)
     expected.update(np.concatenate(ranks[0]["seen"]))
+    # the observations are float32, and so are the moments of each batch that RunningMeanStd folds in: summed in
+    # another order (per rank, then merged), they differ by float32's rounding, up to 1.05e-6 of the variance here
+    # (numpy 2.4); a statistic left out or counted twice moves them by far more
     for rank in ranks:
         mean, var, count = rank["obs_rms"]
-        np.testing.assert_allclose(mean, expected.mean, rtol=1e-6, atol=1e-8)
-        np.testing.assert_allclose(var, expected.var, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(mean, expected.mean, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(var, expected.var, rtol=1e-5, atol=1e-7)
         assert count == pytest.approx(expected.count)
         assert count == pytest.approx(1e-4 + 2 * (3 * N_STEPS + 1))  # both ranks' steps and first resets
     for a, b in zip(ranks[0]["ret_rms"], ranks[1]["ret_rms"]):
