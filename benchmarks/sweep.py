@@ -42,6 +42,7 @@ file marks a run in progress, so that two sweeps can share the work.
     python benchmarks/sweep.py benchmarks/sweeps/report.yml                 # every group
     python benchmarks/sweep.py benchmarks/sweeps/report.yml --groups epochs --jobs 1
     python benchmarks/sweep.py benchmarks/sweeps/report.yml --list          # what is done, what is left
+    python benchmarks/sweep.py benchmarks/sweeps/report.yml --start-until 2026-12-17T05:40   # none starts later
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ import argparse
 import contextlib
 import copy
 import csv
+import datetime
 import json
 import os
 import platform
@@ -391,7 +393,9 @@ def _progress(run: Run, results: Path) -> int:
         return 0
 
 
-def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int:
+def sweep(runs: list[Run], results: Path, jobs: int, status_every: float, start_until: float | None = None) -> int:
+    """Run what is left of ``runs``, ``jobs`` processes at a time; no run starts after ``start_until`` (a time.time()),
+    so that a session's end does not cut runs short: those left wait for the next sweep. Returns the failures."""
     results.mkdir(parents=True, exist_ok=True)
     pending = [r for r in runs if not r.finished(results)]
     to_do = len(pending)
@@ -403,6 +407,9 @@ def sweep(runs: list[Run], results: Path, jobs: int, status_every: float) -> int
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     try:
         while pending or running:
+            if pending and start_until is not None and time.time() > start_until:
+                print(f"past --start-until: {len(pending)} run(s) left to a later sweep", flush=True)
+                pending.clear()
             while pending and sum(r.world_size for r in running) + min(pending[0].world_size, jobs) <= jobs:
                 run = pending.pop(0)
                 if run.finished(results) or not _take(run, results):
@@ -452,6 +459,10 @@ def main() -> None:
     parser.add_argument("--results", type=Path, default=RESULTS, help=f"where the runs go (default: {RESULTS})")
     parser.add_argument("--status-every", type=float, default=60.0, help="seconds between progress lines")
     parser.add_argument("--list", action="store_true", help="list the runs and whether they are done, then exit")
+    parser.add_argument(
+        "--start-until",
+        help="local time (ISO 8601, e.g. 2026-12-17T05:40) after which no run starts; those running finish",
+    )
     parser.add_argument("--run-one", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.run_one:
@@ -467,7 +478,13 @@ def main() -> None:
             state = "done" if run.finished(args.results) else "todo"
             print(f"{state}  {run.name}  {run.overrides or ''}")
         return
-    raise SystemExit(1 if sweep(runs, args.results, args.jobs, args.status_every) else 0)
+    start_until = None
+    if args.start_until is not None:
+        try:
+            start_until = datetime.datetime.fromisoformat(args.start_until).timestamp()
+        except ValueError:
+            parser.error(f"--start-until must be a local time in ISO 8601 (2026-12-17T05:40), got {args.start_until!r}")
+    raise SystemExit(1 if sweep(runs, args.results, args.jobs, args.status_every, start_until) else 0)
 
 
 if __name__ == "__main__":

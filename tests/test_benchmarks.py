@@ -517,6 +517,18 @@ def test_the_sweep_never_runs_more_processes_than_its_jobs(tmp_path, monkeypatch
         peaks.clear()
         assert sweep.sweep(runs, results, jobs=jobs, status_every=1e9) == 0
         assert peaks == expected
+    # past --start-until nothing starts, and the runs are left as they were
+    for run in runs:
+        run.path(results, ".json").unlink(missing_ok=True)
+    peaks.clear()
+    assert sweep.sweep(runs, results, jobs=2, status_every=1e9, start_until=sweep.time.time() - 1) == 0
+    assert peaks == [] and not list(results.glob("*.json")) and not list(results.glob("*.lock"))
+
+
+def test_a_start_until_that_is_not_a_time_is_refused_by_name():
+    command = [sys.executable, str(BENCHMARKS / "sweep.py"), str(BENCHMARKS / "sweeps" / "report.yml"), "--start-until", "5pm"]
+    refused = subprocess.run(command, capture_output=True, text=True)
+    assert refused.returncode == 2 and "--start-until must be a local time in ISO 8601" in refused.stderr
 
 
 def test_the_end_to_end_benchmark_counts_each_optimizer_s_state():
