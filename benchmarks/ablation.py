@@ -398,6 +398,20 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
     return lines + [""] + acktr_log_std_rule(settings, budget)
 
 
+def _ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
+    """The environments where the first setting's mean AUC is above the second's, the measure both rules between two
+    settings count.
+
+    :param pairs: per environment, (the setting, the one it is set against)
+    :param budget: the AUC's horizon
+    """
+    return [
+        env
+        for env, (mine, base) in pairs.items()
+        if per_seed(mine, budget, "auc").mean() > per_seed(base, budget, "auc").mean()
+    ]
+
+
 def acktr_log_std_rule(settings: dict[tuple[str, str, str], Runs], budget: int) -> list[str]:
     """The rule between ACKTR's two log_std settings, fixed before the exact block's runs: the default becomes the
     one whose mean AUC is higher on more of the three environments."""
@@ -411,11 +425,7 @@ def acktr_log_std_rule(settings: dict[tuple[str, str, str], Runs], budget: int) 
     }
     if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
         return [f"*(the rule between `{damping}` and `{exact}` waits for {MIN_SEEDS} seeds of each on every environment)*", ""]
-    ahead = [
-        env
-        for env in PUBLISHED_ACKTR
-        if per_seed(runs[(exact, env)], budget, "auc").mean() > per_seed(runs[(damping, env)], budget, "auc").mean()
-    ]
+    ahead = _ahead_on({env: (runs[(exact, env)], runs[(damping, env)]) for env in PUBLISHED_ACKTR}, budget)
     chosen = exact if len(ahead) * 2 > len(PUBLISHED_ACKTR) else damping
     return [
         "Between ACKTR's two `log_std` settings the rule (written down before the exact block's runs) takes the one",
@@ -587,11 +597,7 @@ def third_round_final_section(
         if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
-        ahead = [
-            env
-            for env, (mine, base) in runs.items()
-            if per_seed(mine, budget, "auc").mean() > per_seed(base, budget, "auc").mean()
-        ]
+        ahead = _ahead_on(runs, budget)
         chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
         lines += [
             f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
