@@ -42,6 +42,7 @@ from curves import (  # noqa: E402
     Runs,
     at,
     grid,
+    kl_quartiles,
     load,
     max_average,
     max_average_evaluation,
@@ -71,6 +72,8 @@ THIRD_ROUND_GROUP = "screen_over_0_4"
 DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 # the third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults, a family of its own
 THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
+# the third round's choice, the fourth round's baseline
+DELTA_0_02 = ("ppokfac", "kfac_critic_5+delta_0.02")
 # ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
 ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
 ACKTR_RULE_SEEDS = frozenset({0, 1, 2})
@@ -87,6 +90,7 @@ class Round:
     :param title: what the round changes, in its heading
     :param intro: the paragraph that says why these changes, fixed with the round
     :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
+    :param facts: the figures the intro quotes, read from the runs: ``{name}`` in the intro becomes ``facts(runs)[name]``
     """
 
     group: str
@@ -96,6 +100,7 @@ class Round:
     title: str
     intro: tuple[str, ...]
     seeds: frozenset[int] = frozenset({0, 1, 2})
+    facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]] = lambda settings: {}
 
 
 THIRD_ROUND = Round(
@@ -119,10 +124,26 @@ THIRD_ROUND = Round(
         "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
     ),
 )
+
+
+def _reacher_kl(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """The quartiles of the KL per update between 200k and 500k steps on Reacher that motivated δ 0.04: PPOSGD's and
+    δ 0.02's."""
+
+    def quartiles(setting: tuple[str, str]) -> str:
+        runs = settings.get((*setting, "Reacher-v5"))
+        found = None if runs is None else kl_quartiles(runs, 200_000, 500_000)
+        if runs is None or found is None:
+            return "(no runs)"
+        return "/".join(f"{q:.3f}" for q in found) + f" ({runs.n} seeds)"
+
+    return {"pposgd_kl": quartiles(PPOSGD), "baseline_kl": quartiles(DELTA_0_02)}
+
+
 FOURTH_ROUND = Round(
     "screen_over_delta_0_02",
     "fourth",
-    ("ppokfac", "kfac_critic_5+delta_0.02"),
+    DELTA_0_02,
     "δ 0.02",
     "changes over the third round's choice",
     (
@@ -134,13 +155,14 @@ FOURTH_ROUND = Round(
         "  term the weights are pulled to 0 by about η·wd/λ per step along the flattest directions of the Fisher.",
         "- `kfac_critic_5+delta_0.04`: δ 0.04 with `kl_clip` 0.04. From δ 0.01 to 0.02 Reacher's AUC at 500k rose",
         "  from −18.7 to −14.3, and between 200k and 500k steps on Reacher PPOSGD's KL per update has the quartiles",
-        "  0.022/0.028/0.035 (5 seeds) where δ 0.02 holds it at 0.014/0.017/0.021 (3 seeds).",
+        "  {pposgd_kl} where δ 0.02 holds it at {baseline_kl}.",
         "",
         "Each is tested against δ 0.02's runs at {budget} (every seed they have), as the third round tests against",
         "0.4.0's defaults, a family of its own. **The rule** (fixed before the round's runs): the change with the",
         "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to a 1M-step, 5-seed stage, if",
         "that mean is above 0; otherwise none does.",
     ),
+    facts=_reacher_kl,
 )
 ROUNDS = (THIRD_ROUND, FOURTH_ROUND)
 
@@ -504,6 +526,12 @@ def round_variants(sweep_file: Path, round_: Round) -> set[str]:
     return set(groups.get(round_.group, {}).get("variants", {}))
 
 
+def _filled(line: str, facts: dict[str, str]) -> str:
+    for name, value in facts.items():
+        line = line.replace("{" + name + "}", value)
+    return line
+
+
 def round_section(
     settings: dict[tuple[str, str, str], Runs], budget: int, round_: Round, variants: set[str], figures: Path
 ) -> list[str]:
@@ -511,7 +539,7 @@ def round_section(
     lines = [
         f"## The {round_.ordinal} round: {round_.title}, {_k(budget)} steps × 3 seeds",
         "",
-        *(line.replace("{budget}", _k(budget)) for line in round_.intro),
+        *(_filled(line, {"budget": _k(budget), **round_.facts(settings)}) for line in round_.intro),
         "",
     ]
     # the round's changes on its own seeds; the baseline (runs of an earlier stage) on every seed it has

@@ -31,6 +31,7 @@ class Runs:
     # (the multiple of the evaluation period each stands for, mean return of the deterministic policy's evaluation
     # episodes); empty where a run was not evaluated
     evaluations: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    kls: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # (timesteps, the KL of each update)
 
     @property
     def n(self) -> int:
@@ -51,6 +52,7 @@ class Runs:
             [self.curves[i] for i in keep],
             [self.train_times[i] for i in keep],
             [self.evaluations[i] for i in keep],
+            [self.kls[i] for i in keep],
         )
 
 
@@ -58,7 +60,7 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
     """Every finished 1-process run at least ``budget`` steps long, one per seed: the run of exactly that length where a
     seed has one, else its shortest longer run (read up to ``budget``)."""
     Curve = tuple[np.ndarray, np.ndarray]
-    found: dict[tuple[str, str, str], list[tuple[int, int, Curve, Curve, Curve]]] = {}
+    found: dict[tuple[str, str, str], list[tuple[int, int, Curve, Curve, Curve, Curve]]] = {}
     for summary_path in sorted(results.glob("*.json")):
         summary = json.loads(summary_path.read_text())
         # a data-parallel run (world_size > 1) is another setting than the 1-process run of the same name
@@ -70,16 +72,18 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
         curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
         timed = [r for r in rows if r.get("train_time")]
         times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
+        measured = [r for r in rows if r.get("kl")]
+        kls = (np.array([float(r["timesteps"]) for r in measured]), np.array([float(r["kl"]) for r in measured]))
         evaluated = []
         if summary_path.with_suffix(".eval.csv").exists():
             with open(summary_path.with_suffix(".eval.csv")) as file:
                 evaluated = list(csv.DictReader(file))
         evaluations = (np.array([float(r["due"]) for r in evaluated]), np.array([float(r["mean_return"]) for r in evaluated]))
         key = (summary["algo"], summary["variant"], summary["env"])
-        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times, evaluations))
+        found.setdefault(key, []).append((summary["n_timesteps"], summary["seed"], curve, times, evaluations, kls))
     settings = {}
     for key, runs in found.items():
-        by_seed: dict[int, tuple[int, int, Curve, Curve, Curve]] = {}
+        by_seed: dict[int, tuple[int, int, Curve, Curve, Curve, Curve]] = {}
         for run in sorted(runs, key=lambda r: -r[0]):  # shortest last: it wins
             by_seed[run[1]] = run
         chosen = [by_seed[seed] for seed in sorted(by_seed)]
@@ -90,6 +94,7 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
             [r[2] for r in chosen],
             [r[3] for r in chosen],
             [r[4] for r in chosen],
+            [r[5] for r in chosen],
         )
     return settings
 
@@ -144,6 +149,21 @@ def max_average_evaluation(runs: Runs, budget: int) -> tuple[float, int] | None:
         return None
     means = [np.mean([returns[due == d][0] for due, returns in evaluated]) for d in sorted(common)]
     return float(max(means)), len(evaluated)
+
+
+def kl_quartiles(runs: Runs, start: int, stop: int) -> tuple[float, float, float] | None:
+    """The quartiles of the updates' KL between ``start`` and ``stop`` steps, pooled over the seeds; None where no run
+    recorded one there.
+
+    :param runs: the runs
+    :param start: the window's first step (excluded)
+    :param stop: its last (included)
+    """
+    pooled = np.concatenate([kl[(t > start) & (t <= stop)] for t, kl in runs.kls] or [np.array([])])
+    if not len(pooled):
+        return None
+    first, median, third = np.percentile(pooled, [25, 50, 75])
+    return float(first), float(median), float(third)
 
 
 def train_time(runs: Runs, budget: int) -> float | None:

@@ -324,3 +324,25 @@ def test_the_acktr_table_reads_the_td3_paper_s_measure_on_the_evaluated_seeds(tm
     for seed in peaks:
         (results / f"acktr__Hopper-v5__candidate__1000k__s{seed}.eval.csv").unlink()
     assert curves.max_average_evaluation(ablation.load(results, 1_000_000)[("acktr", "candidate", "Hopper-v5")], 10**6) is None
+
+
+def test_kl_quartiles_pool_every_seed_s_updates_in_the_window(tmp_path):
+    rng = np.random.default_rng(0)
+    kls = {seed: rng.lognormal(-4, 0.5, size=300) for seed in range(3)}
+    for seed, values in kls.items():
+        name = f"pposgd__Reacher-v5__default__600k__s{seed}"
+        with open(tmp_path / f"{name}.csv", "w", newline="") as file:
+            writer = csv.DictWriter(file, ["timesteps", "mean_return", "kl"])
+            writer.writeheader()
+            for i, kl in enumerate(values, start=1):
+                writer.writerow({"timesteps": 2000 * i, "mean_return": -10.0, "kl": kl})
+        summary = dict(algo="pposgd", variant="default", env="Reacher-v5", seed=seed, n_timesteps=600_000, final_return=-10)
+        (tmp_path / f"{name}.json").write_text(json.dumps(summary))
+    runs = curves.load(tmp_path, 500_000)[("pposgd", "default", "Reacher-v5")]
+    # (200k, 500k]: updates 101..250 of each seed, read up to 500k although the runs are longer
+    pooled = np.concatenate([values[100:250] for values in kls.values()])
+    assert curves.kl_quartiles(runs, 200_000, 500_000) == pytest.approx(tuple(np.percentile(pooled, [25, 50, 75])))
+    assert curves.kl_quartiles(runs.only({1}), 200_000, 500_000) == pytest.approx(
+        tuple(np.percentile(kls[1][100:250], [25, 50, 75]))
+    )
+    assert curves.kl_quartiles(runs, 700_000, 800_000) is None
