@@ -567,3 +567,29 @@ def test_the_train_time_benchmark_s_float64_contenders_decompose_every_factor_in
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-4000:]
     assert "ratio PPOKFAC/PPOSGD" in done.stdout and "ratio PPOKFAC-f64/PPOSGD" in done.stdout
+
+
+def test_the_learning_tests_script_measures_a_case_as_its_test_does():
+    """benchmarks/learning_tests.py re-measures tests/test_learning.py's thresholds: its identity case, seed 0, is the
+    test's model and measure."""
+    from stable_baselines3.common.envs import IdentityEnv
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_kfac import ACKTR
+
+    learning_tests = _module("learning_tests")
+    env = DummyVecEnv([lambda: Monitor(IdentityEnv(4))])
+    model = ACKTR("MlpPolicy", env, gamma=0.4, seed=0, n_steps=16).learn(800)
+    expected, _ = evaluate_policy(model, env, n_eval_episodes=20)
+    measured = learning_tests.identity_case("discrete", budget=800)(ACKTR, 0, dict(n_steps=16))
+    assert measured == pytest.approx(expected)
+
+
+def test_the_learning_tests_script_names_the_cases_it_knows(monkeypatch, capsys):
+    learning_tests = _module("learning_tests")
+    monkeypatch.setattr(sys, "argv", ["learning_tests.py", "--algo", "ppokfac", "--cases", "cartpole,humanoid"])
+    with pytest.raises(SystemExit):
+        learning_tests.main()
+    assert "--cases: unknown ['humanoid']; allowed: cartpole, inverted_pendulum" in capsys.readouterr().err

@@ -1,6 +1,8 @@
 """Each algorithm learns: the mean return of its last 100 training episodes passes a threshold in a fixed budget.
 
-Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget:
+Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget (every case's seeds:
+``python benchmarks/learning_tests.py --algo ppokfac``, one torch thread as here; a seed's return moves with float
+rounding, below):
 
     CartPole-v1          PPOKFAC 40960 steps: 226, 329, 305   ACKTR 40960: 325, 330, 336   PPOSGD 20480: 171, 173, 176
     InvertedPendulum-v5  PPOKFAC 40960 steps: 358, 358, 335   ACKTR 40960: 167, 93, 160    PPOSGD 20480: 131, 149, 113
