@@ -1,4 +1,6 @@
-"""Train PPOKFAC (or ACKTR, PPOSGD) on Hopper-v5 with the report's settings, as a plain SB3 script.
+"""Train PPOKFAC (or ACKTR, PPOSGD) on Hopper-v5 at the package's defaults, as a plain SB3 script.
+
+The defaults are the report's settings with the ablation's changes (``report_settings()`` gives the report's own).
 
 The only line that differs from an SB3 PPO script is the import: ``from sb3_kfac import PPOKFAC``.
 

@@ -593,3 +593,17 @@ def test_the_learning_tests_script_names_the_cases_it_knows(monkeypatch, capsys)
     with pytest.raises(SystemExit):
         learning_tests.main()
     assert "--cases: unknown ['humanoid']; allowed: cartpole, inverted_pendulum" in capsys.readouterr().err
+
+
+def test_the_report_reads_only_its_own_sweep_s_settings(tmp_path):
+    """The ablation's runs share the results folder: the report's page must not count them among its settings."""
+    for variant in ("default", "kfac_critic_5+delta_0.02"):
+        name = f"ppokfac__Hopper-v5__{variant}__1000k__s0"
+        (tmp_path / f"{name}.csv").write_text("timesteps,mean_return\n2048,1.0\n")
+        summary = dict(algo="ppokfac", variant=variant, env="Hopper-v5", seed=0, n_timesteps=1_000_000, final_return=1.0)
+        (tmp_path / f"{name}.json").write_text(json.dumps(summary))
+    assert set(report.load(tmp_path)) == {("ppokfac", v, "Hopper-v5") for v in ("default", "kfac_critic_5+delta_0.02")}
+    spec = tmp_path / "report.yml"
+    spec.write_text("groups:\n  g:\n    algos: [ppokfac]\n    envs: [Hopper-v5]\n    seeds: [0]\n    n_timesteps: 1000000\n")
+    only = {(run.algo, run.variant) for run in sweep.load_sweep(spec, None)}
+    assert set(report.load(tmp_path, only)) == {("ppokfac", "default", "Hopper-v5")}

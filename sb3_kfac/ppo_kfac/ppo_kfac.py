@@ -25,8 +25,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
 
     Every keyword of SB3's :class:`~stable_baselines3.PPO` is accepted with its meaning; the defaults are the
     report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03) except where the
-    ablation chose otherwise (δ = 0.01, the critic fitted apart, ``log_std`` by its exact block; the report's are
-    :func:`~sb3_kfac.report_settings`).
+    ablation chose otherwise (δ = 0.01, the critic fitted apart; the report's are :func:`~sb3_kfac.report_settings`).
+    ``log_std`` is preconditioned by its exact Fisher block, as the report describes (its code, by the damping).
     Each K-FAC step records the true Fisher from actions sampled from the current policy plus the critic's
     Gauss-Newton term (``vf_fisher_coef``), then preconditions the gradient of PPO's loss.
 
