@@ -27,6 +27,14 @@ def test_rule_around_the_band(kl, expected):
     assert KLAdaptiveLR(delta=0.002).adapted(0.03, kl) == pytest.approx(expected)
 
 
+def test_a_scheduled_delta_is_read_at_the_update_s_progress():
+    rule = KLAdaptiveLR(delta=LinearSchedule(0.02, 0.0, 1.0))
+    assert rule.adapted(0.03, 0.015, progress_remaining=1.0) == pytest.approx(0.03)  # δ 0.02: inside [0.01, 0.04]
+    assert rule.adapted(0.03, 0.015, progress_remaining=0.25) == pytest.approx(0.02)  # δ 0.005: above 2δ
+    assert rule.adapted(0.03, 0.004, progress_remaining=0.5) == pytest.approx(0.045)  # δ 0.01: below δ/2
+    assert rule.adapted(0.03, 0.0, progress_remaining=0.0) == pytest.approx(0.02)  # δ 0: every update is above 2δ
+
+
 def test_rule_bounds_and_factor():
     rule = KLAdaptiveLR(delta=0.01, factor=2.0, min_lr=1e-3, max_lr=0.5)
     assert rule.adapted(0.4, 0.0) == 0.5
@@ -37,7 +45,7 @@ def test_rule_bounds_and_factor():
 class GaussianPolicyKL(BaseCallback):
     """Measures each update's KL independently of the package: the Gaussian's mean and std by hand."""
 
-    def __init__(self, delta: float):
+    def __init__(self, delta):
         super().__init__()
         self.delta = delta
         self.before = None
@@ -62,7 +70,9 @@ class GaussianPolicyKL(BaseCallback):
         old_policy, obs, lr = self.before
         kl = torch.distributions.kl_divergence(self._gaussian(old_policy, obs), self._gaussian(self.model.policy, obs))
         kl = kl.sum(-1).mean().item()
-        expected = lr / 1.5 if kl >= 2 * self.delta else lr * 1.5 if kl <= self.delta / 2 else lr
+        # the update just made ran at this progress (SB3 moves it before train())
+        delta = self.delta(self.model._current_progress_remaining) if callable(self.delta) else self.delta
+        expected = lr / 1.5 if kl >= 2 * delta else lr * 1.5 if kl <= delta / 2 else lr
         # KLAdaptiveLR runs first, so the rate the next update will use is already set
         assert self.model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(min(max(expected, 1e-8), 1.0))
         assert self.model.kl_after_update == pytest.approx(kl, rel=1e-4, abs=1e-9)
@@ -72,7 +82,9 @@ class GaussianPolicyKL(BaseCallback):
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
 # "always-below": far above any KL, since at the η this reaches (0.23) an update's KL can exceed 10 (PPOKFAC's
 # log_std by its exact block: 17 at the fifth update), which a δ of 10 would keep η for
-@pytest.mark.parametrize("delta", [1e-9, 0.002, 1e6], ids=["always-above", "report", "always-below"])
+@pytest.mark.parametrize(
+    "delta", [1e-9, 0.002, 1e6, LinearSchedule(0.02, 0.0, 1.0)], ids=["always-above", "report", "always-below", "annealed"]
+)
 def test_learning_rate_follows_the_measured_kl(algo, delta):
     model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1, adaptive_lr_kwargs=dict(delta=delta))
     check = GaussianPolicyKL(delta)
@@ -126,7 +138,15 @@ def test_kl_adaptive_lr_refuses_an_algorithm_that_overwrites_the_rate():
 
 @pytest.mark.parametrize(
     "kwargs, name",
-    [(dict(delta=0.0), "delta"), (dict(delta=-1.0), "delta"), (dict(factor=1.0), "factor"), (dict(min_lr=0.0), "min_lr")],
+    [
+        (dict(delta=0.0), "delta"),
+        (dict(delta=-1.0), "delta"),
+        (dict(delta="lin_0.02"), "delta"),  # rl-zoo3's spelling, which its YAML takes: here SB3's schedules
+        (dict(delta=LinearSchedule(0.0, 0.0, 1.0)), "delta"),
+        (dict(delta=LinearSchedule(0.02, -0.01, 1.0)), "delta"),
+        (dict(factor=1.0), "factor"),
+        (dict(min_lr=0.0), "min_lr"),
+    ],
 )
 def test_invalid_rule_arguments(kwargs, name):
     with pytest.raises(ValueError, match=f"invalid {name}="):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.utils import LinearSchedule, set_random_seed
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, KFACOptimizer
 
@@ -344,3 +344,19 @@ def test_a_model_saved_with_a_trust_region_of_its_own_keeps_it_and_given_others_
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the saved values given again: nothing to say
         PPOKFAC.load(tmp_path / "ppokfac.zip", kfac_kwargs=dict(kl_clip=0.05), adaptive_lr_kwargs=dict(delta=0.05))
+
+
+def test_a_scheduled_trust_region_is_saved_with_the_model_and_given_again_says_nothing(tmp_path):
+    model = PPOKFAC(
+        "MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, adaptive_lr_kwargs=dict(delta=LinearSchedule(0.02, 0.0, 1.0))
+    )
+    model.learn(128)
+    model.save(tmp_path / "annealed.zip")
+    loaded = PPOKFAC.load(tmp_path / "annealed.zip")
+    delta = loaded.adaptive_lr_kwargs["delta"]
+    assert isinstance(delta, LinearSchedule) and (delta.start, delta.end, delta.end_fraction) == (0.02, 0.0, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # rl-zoo3's -i gives the entry's schedule again: the same one
+        PPOKFAC.load(tmp_path / "annealed.zip", adaptive_lr_kwargs=dict(delta=LinearSchedule(0.02, 0.0, 1.0)))
+    with pytest.warns(UserWarning, match=r"adaptive_lr_kwargs given here replace the saved ones: delta 0.01"):
+        PPOKFAC.load(tmp_path / "annealed.zip", adaptive_lr_kwargs=dict(delta=0.01))

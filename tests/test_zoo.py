@@ -18,6 +18,7 @@ import gymnasium as gym
 import pytest
 import yaml
 from rl_zoo3.utils import ALGOS
+from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecCheckNan, VecFrameStack, VecNormalize, VecTransposeImage
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
@@ -392,3 +393,13 @@ def test_resuming_with_i_keeps_the_adapted_rate_and_applies_what_is_changed(tmp_
     changed = resumed("learning_rate:0.01", "kfac_kwargs:dict(damping=0.3)")
     assert changed.kfac_kwargs["damping"] == 0.3 and changed.policy.optimizer.param_groups[0]["damping"] == 0.3
     assert changed.lr_schedule(1.0) == 0.01
+
+
+def test_a_trust_region_annealed_in_the_yaml_is_sb3_s_linear_schedule(tmp_path):
+    conf = _conf(tmp_path, "Pendulum-v1", n_timesteps=128, n_steps=64, adaptive_lr_kwargs={"delta": "lin_0.02"})
+    model, _ = _manager("ppokfac", "Pendulum-v1", tmp_path, config=str(conf)).setup_experiment()
+    delta = model.adaptive_lr_kwargs["delta"]
+    assert isinstance(delta, LinearSchedule) and [delta(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([0.02, 0.01, 0.0])
+    conf = _conf(tmp_path, "Pendulum-v1", n_timesteps=128, n_steps=64, adaptive_lr_kwargs={"delta": "cos_0.02"})
+    with pytest.raises(ValueError, match=r"invalid adaptive_lr_kwargs delta 'cos_0.02'; allowed: a number, or 'lin_<start>'"):
+        _manager("ppokfac", "Pendulum-v1", tmp_path, config=str(conf)).setup_experiment()

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 
 logger = logging.getLogger(__name__)
+
+#: δ: a number, or a function of SB3's ``progress_remaining`` (1 at the start of ``learn()``, 0 at its end)
+Delta = float | Callable[[float], float]
 
 
 class KLAdaptiveLR(BaseCallback):
@@ -20,13 +23,19 @@ class KLAdaptiveLR(BaseCallback):
     distribution works): KL ≥ 2δ → η ← η / factor; KL ≤ δ / 2 → η ← factor · η; otherwise η is kept. η stays
     in [min_lr, max_lr]. The new η is written into the optimizer, whose state is saved with the model.
 
+    δ may follow a schedule, as SB3's learning rates do: a function of ``progress_remaining``, read at the
+    progress of the update whose KL it judges. ``LinearSchedule(0.02, 0.0, 1.0)`` (SB3's, picklable, so saved with
+    the model) anneals the trust region to 0 over ``learn()``, as PPO anneals its learning rate; rl-zoo3's YAML
+    takes ``delta: lin_0.02`` for it.
+
     PPOKFAC and ACKTR add this callback to ``learn()`` themselves when ``adaptive_lr=True`` (the default),
     configured by their ``adaptive_lr_kwargs``; passing one in ``callback`` replaces theirs. It needs an
     algorithm that measures the KL of its update (``kl_after_update``) and does not overwrite η from a
     schedule, which SB3's own PPO and A2C do at every ``train()``.
 
     :param delta: the trust-region target δ > 0 (0.002, the report's; PPOKFAC and ACKTR configure theirs with
-        0.01, so a callback passed in their place without ``delta`` runs at 0.002)
+        0.01, so a callback passed in their place without ``delta`` runs at 0.002), or a schedule of
+        ``progress_remaining`` that is > 0 at the start and ≥ 0 at the end
     :param factor: the adaptation factor (> 1)
     :param min_lr: lower bound of η (> 0)
     :param max_lr: upper bound of η (≥ min_lr)
@@ -34,10 +43,13 @@ class KLAdaptiveLR(BaseCallback):
     """
 
     def __init__(
-        self, delta: float = 0.002, factor: float = 1.5, min_lr: float = 1e-8, max_lr: float = 1.0, verbose: int = 0
+        self, delta: Delta = 0.002, factor: float = 1.5, min_lr: float = 1e-8, max_lr: float = 1.0, verbose: int = 0
     ) -> None:
         super().__init__(verbose)
-        _check("delta", delta, delta > 0, "> 0")
+        if callable(delta):
+            _check("delta", delta, delta(1.0) > 0 and delta(0.0) >= 0, "a schedule > 0 at the start and >= 0 at the end")
+        else:
+            _check("delta", delta, isinstance(delta, (int, float)) and delta > 0, "> 0, or a schedule of progress_remaining")
         _check("factor", factor, factor > 1, "> 1")
         _check("min_lr", min_lr, min_lr > 0, "> 0")
         _check("max_lr", max_lr, max_lr >= min_lr, f">= min_lr ({min_lr})")
@@ -47,11 +59,17 @@ class KLAdaptiveLR(BaseCallback):
         self.max_lr = max_lr
         self._seen_updates = 0
 
-    def adapted(self, lr: float, kl: float) -> float:
-        """The learning rate after an update with learning rate ``lr`` that caused a KL of ``kl``."""
-        if kl >= 2 * self.delta:
+    def target(self, progress_remaining: float = 1.0) -> float:
+        """δ for an update made at ``progress_remaining``."""
+        return float(self.delta(progress_remaining)) if callable(self.delta) else float(self.delta)
+
+    def adapted(self, lr: float, kl: float, progress_remaining: float = 1.0) -> float:
+        """The learning rate after an update with learning rate ``lr``, made at ``progress_remaining``, that caused
+        a KL of ``kl``."""
+        delta = self.target(progress_remaining)
+        if kl >= 2 * delta:
             lr = lr / self.factor
-        elif kl <= self.delta / 2:
+        elif kl <= delta / 2:
             lr = lr * self.factor
         return min(max(lr, self.min_lr), self.max_lr)
 
@@ -87,11 +105,14 @@ class KLAdaptiveLR(BaseCallback):
             return
         optimizer = self.model.policy.optimizer
         lr = optimizer.param_groups[0]["lr"]
-        new_lr = self.adapted(lr, kl)
+        # SB3 keeps the progress its schedules read in a private attribute; it has no public accessor
+        progress = self.model._current_progress_remaining
+        new_lr = self.adapted(lr, kl, progress)
         for group in optimizer.param_groups:
             group["lr"] = new_lr
         if self.verbose >= 1 and new_lr != lr:
-            print(f"KLAdaptiveLR: KL {kl:.5f} (delta {self.delta}): learning rate {lr:.5g} -> {new_lr:.5g}")
+            delta = self.target(progress)
+            print(f"KLAdaptiveLR: KL {kl:.5f} (delta {delta:.5g}): learning rate {lr:.5g} -> {new_lr:.5g}")
 
 
 def callbacks_first(ours: Sequence[BaseCallback], callback: Any) -> Any:
@@ -103,7 +124,7 @@ def callbacks_first(ours: Sequence[BaseCallback], callback: Any) -> Any:
     return [*ours, *(c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others)]
 
 
-def _check(name: str, value: float, ok: bool, allowed: str) -> None:
+def _check(name: str, value: Any, ok: bool, allowed: str) -> None:
     if not ok:
         raise ValueError(f"KLAdaptiveLR: invalid {name}={value!r}; allowed: {allowed}")
 

@@ -810,10 +810,16 @@ def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
     return float(learning_rate)
 
 
+def _same(saved: Any, given: Any) -> bool:
+    """Whether a given setting is the saved one; schedules (δ's) by their repr, which SB3's schedule classes spell
+    out and a function's address makes unique."""
+    return bool(saved == given) or (callable(saved) and callable(given) and repr(saved) == repr(given))
+
+
 def _warn_changed(algorithm: str, name: str, saved: dict[str, Any], changes: dict[str, Any]) -> None:
     """Say which settings given to ``load`` replace what the model trained with: rl-zoo3's ``-i`` passes its whole
     YAML entry, whose values may be a later version's defaults."""
-    changed = {key: (saved[key], value) for key, value in changes.items() if key in saved and saved[key] != value}
+    changed = {key: (saved[key], value) for key, value in changes.items() if key in saved and not _same(saved[key], value)}
     if changed:
         replaced = ", ".join(f"{key} {new!r} (saved: {old!r})" for key, (old, new) in changed.items())
         warnings.warn(

@@ -64,7 +64,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
         ``critic_fit="joint"`` only: a critic fitted apart has its own)
     :param adaptive_lr: adapt η after each update from its KL (:class:`~sb3_kfac.KLAdaptiveLR`)
     :param adaptive_lr_kwargs: keyword arguments of :class:`~sb3_kfac.KLAdaptiveLR`: ``delta`` (δ, 0.01; the
-        report's is 0.002, see :func:`~sb3_kfac.report_settings`), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
+        report's is 0.002, see :func:`~sb3_kfac.report_settings`; or a schedule of ``progress_remaining``, e.g. SB3's
+        ``LinearSchedule(0.02, 0.0, 1.0)``), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
         max_dense_dim 1024, float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std

@@ -16,6 +16,7 @@ from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR
 from sb3_kfac.common.critic import CRITIC_KFAC_DEFAULTS
@@ -88,6 +89,12 @@ class KFACExperimentManager(ExperimentManager):
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
         processed, *rest = super()._preprocess_hyperparams(hyperparams)
+        adaptive = processed.get("adaptive_lr_kwargs")
+        if self.algo in ALGORITHMS and isinstance(adaptive, dict) and isinstance(adaptive.get("delta"), str):
+            processed["adaptive_lr_kwargs"] = {
+                **adaptive,
+                "delta": linear_schedule(adaptive["delta"], "adaptive_lr_kwargs delta"),
+            }
         if self.distributed is not None:
             processed["distributed"] = self.distributed
             self.n_timesteps = math.ceil(self.n_timesteps / self.distributed.world_size)
@@ -154,6 +161,22 @@ class KFACExperimentManager(ExperimentManager):
         # rl-zoo3 calls the sampler without the entry and applies its result with dict.update
         with mock.patch.dict(hyperparams_opt.HYPERPARAMS_SAMPLER, {self.algo: sample_merged}):
             super().hyperparameters_optimization()
+
+
+def linear_schedule(value: str, name: str) -> LinearSchedule:
+    """rl-zoo3's ``lin_<start>`` (as its ``learning_rate: lin_3e-4``): from ``start`` at the beginning of ``learn()``
+    to 0 at its end, as SB3's picklable :class:`~stable_baselines3.common.utils.LinearSchedule`.
+
+    :param value: the YAML value
+    :param name: the key, for the error
+    """
+    prefix, _, start = value.partition("_")
+    try:
+        if prefix != "lin":
+            raise ValueError
+        return LinearSchedule(float(start), 0.0, 1.0)
+    except ValueError:
+        raise ValueError(f"invalid {name} {value!r}; allowed: a number, or 'lin_<start>' (linear from start to 0)") from None
 
 
 def merge_nested(base: dict[str, Any], sampled: dict[str, Any]) -> dict[str, Any]:
