@@ -91,6 +91,7 @@ class Round:
     :param intro: the paragraph that says why these changes, fixed with the round
     :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
     :param facts: the figures the intro quotes, read from the runs: ``{name}`` in the intro becomes ``facts(runs)[name]``
+    :param budget: the steps its runs are read up to; None: the screen's
     """
 
     group: str
@@ -101,6 +102,7 @@ class Round:
     intro: tuple[str, ...]
     seeds: frozenset[int] = frozenset({0, 1, 2})
     facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]] = lambda settings: {}
+    budget: int | None = None
 
 
 THIRD_ROUND = Round(
@@ -164,7 +166,44 @@ FOURTH_ROUND = Round(
     ),
     facts=_reacher_kl,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND)
+
+
+def _hopper_early_and_late(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Hopper's mean returns at 250k and at 1M steps of δ 0.02 against 0.4.0's δ 0.01, which motivated annealing δ."""
+    found = [settings.get((*setting, "Hopper-v5")) for setting in (DELTA_0_02, DEFAULTS_0_4)]
+    runs = [r for r in found if r is not None]
+    if len(runs) < len(found):
+        return {"early": "(no runs)", "late": "(no runs)", "seeds": "(no runs)"}
+    facts = {
+        name: " against ".join(f"{at(r, step).mean():.0f}" for r in runs)
+        for name, step in (("early", 250_000), ("late", FINAL_BUDGET))
+    }
+    return {**facts, "seeds": " and ".join(str(r.n) for r in runs)}
+
+
+FIFTH_ROUND = Round(
+    "screen_annealed_delta",
+    "fifth",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "the trust region annealed over the run",
+    (
+        "PPOSGD anneals its learning rate linearly to 0 over the run (`lin_3e-4`); PPOKFAC holds each update's KL",
+        "near a constant δ to the end. On Hopper δ 0.02 learns faster early than 0.4.0's δ 0.01 and ends lower",
+        "(means over {seeds} seeds: R@250k {early}, R@1M {late}). The changes (`benchmarks/sweeps/ablation.yml`, group",
+        "`screen_annealed_delta`): δ annealed linearly to 0 over the run (`KLAdaptiveLR`'s `delta: lin_…`), from",
+        "0.02 (on average 0.01, as 0.4.0's) and from 0.04 (on average 0.02), each with `kl_clip` at its start.",
+        "An annealed δ depends on the run's length, so this round runs at 1M steps, not at the screen's 500k.",
+        "",
+        "Each is tested against 0.4.0's defaults' 1M-step runs (every seed they have), a family of its own, as the",
+        "third round. **The rule** (fixed before the round's runs): the change with the largest mean over the three",
+        "environments of ΔAUC / |PPOSGD's AUC| goes on to seeds 3 and 4 (the 1M-step, 5-seed stage), if that mean",
+        "is above 0; otherwise none does.",
+    ),
+    facts=lambda settings: _hopper_early_and_late(settings),
+    budget=FINAL_BUDGET,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND)
 
 
 # ---------------------------------------------------------------------------------------------------------- page
@@ -222,7 +261,9 @@ def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
     return {
         (algo, variant)
         for name, group in groups.items()
-        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET and name != THIRD_ROUND_FINAL_GROUP
+        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
+        and name != THIRD_ROUND_FINAL_GROUP
+        and name not in {r.group for r in ROUNDS}
         for variant in group.get("variants", {})
         for algo in group["algos"]
     }
@@ -744,8 +785,10 @@ def write_page(
     # the third round's 1M-step stage follows the third round, before the rounds built on its choice
     stage = third_round_final_section(final, third_round_final, FINAL_BUDGET, figures) if third_round_final and final else []
     for round_, changes in rounds:
+        at = round_.budget or budget
+        source = final if at == FINAL_BUDGET and final is not None else settings
         if changes:
-            lines += round_section(settings, budget, round_, changes, figures)
+            lines += round_section(source, at, round_, changes, figures)
         if round_ is THIRD_ROUND:
             lines, stage = lines + stage, []
     lines += stage

@@ -346,3 +346,35 @@ def test_kl_quartiles_pool_every_seed_s_updates_in_the_window(tmp_path):
         tuple(np.percentile(kls[1][100:250], [25, 50, 75]))
     )
     assert curves.kl_quartiles(runs, 700_000, 800_000) is None
+
+
+def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_stage(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    for env in ablation.ENVS:
+        for seed in range(3):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
+            write_run(results, "ppokfac", ablation.DEFAULTS_0_4[1], env, seed, 1_000_000, 1000 + seed)  # AUC 505
+            write_run(results, "ppokfac", "annealed", env, seed, 1_000_000, 2000 + seed)  # AUC 1010: +505
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text(
+        "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
+        f"  {ablation.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n"
+        "    variants:\n      annealed: {}\n"
+    )
+    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate")}
+    out = tmp_path / "ablation.md"
+    ablation.write_page(
+        ablation.load(results, 500_000),
+        500_000,
+        out,
+        set(),
+        final=ablation.load(results, 1_000_000),
+        rounds=[(ablation.FIFTH_ROUND, ablation.round_variants(sweep_file, ablation.FIFTH_ROUND))],
+    )
+    fifth = out.read_text().split("## The fifth round", 1)[1]
+    assert "1M steps × 3 seeds" in fifth.splitlines()[0]
+    # read to 1M: AUC 0.505 · 2001 = 1011 against 0.505 · 1001 = 506 (read to 500k: 0.255 · 2001 = 510 against 255);
+    # ΔAUC / PPOSGD's AUC: 505 / 1011
+    assert "| annealed | 3 | 1011 [" in fifth and "| 505 [" in fifth
+    assert "| annealed | 0.50 | 0.50 | 0.50 | 0.50 |" in fifth and "**annealed** goes on" in fifth

@@ -203,6 +203,30 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.04}
         kfac_kwargs: {kl_clip: 0.04}
+  # The fifth round: δ annealed linearly to 0 over the run, as PPOSGD anneals its learning rate (KLAdaptiveLR's
+  # delta: lin_<start>), from 0.02 (on average 0.01, 0.4.0's) and from 0.04 (on average 0.02), kl_clip at the start
+  # value. An annealed δ depends on the run's length: 1M steps, against 0.4.0's defaults' 1M-step runs. The rule,
+  # fixed before the round's runs (docs/ablation.md, "The fifth round"): as the third round's; the change that goes
+  # on gets seeds 3 and 4.
+  screen_annealed_delta:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_lin_0.02:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: lin_0.02}
+        kfac_kwargs: {kl_clip: 0.02}
+      kfac_critic_5+delta_lin_0.04:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: lin_0.04}
+        kfac_kwargs: {kl_clip: 0.04}
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
