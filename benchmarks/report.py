@@ -831,7 +831,13 @@ def run_delta(setting: Setting) -> float:
         kwargs = summary.get("hyperparams", {}).get("adaptive_lr_kwargs") or {}
         if isinstance(kwargs, str):  # rl-zoo3 saves the hyperparameters as strings
             kwargs = ast.literal_eval(kwargs)
-        deltas.add(float(kwargs.get("delta", DELTA)))
+        delta = kwargs.get("delta", DELTA)
+        if isinstance(delta, str):  # rl-zoo3's "lin_0.02": δ annealed over the run
+            raise ValueError(
+                f"{setting.algo} {setting.variant} on {setting.env}: δ {delta!r} is a schedule; "
+                "the step-size table reads a constant δ"
+            )
+        deltas.add(float(delta))
     if len(deltas) > 1:
         raise ValueError(f"the seeds of {setting.algo} {setting.variant} on {setting.env} ran with different δ: {deltas}")
     return deltas.pop() if deltas else DELTA

@@ -35,6 +35,14 @@ def test_a_scheduled_delta_is_read_at_the_update_s_progress():
     assert rule.adapted(0.03, 0.0, progress_remaining=0.0) == pytest.approx(0.02)  # δ 0: every update is above 2δ
 
 
+def test_a_scheduled_delta_is_read_within_0_and_1_and_needs_the_progress():
+    rule = KLAdaptiveLR(delta=lambda progress: 0.02 * progress)  # negative below progress 0, unlike SB3's schedules
+    assert rule.target(-0.002) == 0.0  # SB3's progress after a run's last rollout, when it is not a whole one
+    with pytest.raises(ValueError, match="needs the update's progress_remaining"):
+        rule.adapted(0.03, 0.01)
+    assert KLAdaptiveLR(delta=np.float32(0.01)).adapted(0.03, 0.01) == pytest.approx(0.03)  # any real number
+
+
 def test_rule_bounds_and_factor():
     rule = KLAdaptiveLR(delta=0.01, factor=2.0, min_lr=1e-3, max_lr=0.5)
     assert rule.adapted(0.4, 0.0) == 0.5
@@ -45,11 +53,13 @@ def test_rule_bounds_and_factor():
 class GaussianPolicyKL(BaseCallback):
     """Measures each update's KL independently of the package: the Gaussian's mean and std by hand."""
 
-    def __init__(self, delta):
+    def __init__(self, delta, total_timesteps: int):
         super().__init__()
         self.delta = delta
+        self.total_timesteps = total_timesteps
         self.before = None
         self.checked = 0
+        self.last_lr = None  # the rate of the last update
 
     def _gaussian(self, policy, obs):
         with torch.no_grad():
@@ -70,13 +80,14 @@ class GaussianPolicyKL(BaseCallback):
         old_policy, obs, lr = self.before
         kl = torch.distributions.kl_divergence(self._gaussian(old_policy, obs), self._gaussian(self.model.policy, obs))
         kl = kl.sum(-1).mean().item()
-        # the update just made ran at this progress (SB3 moves it before train())
-        delta = self.delta(self.model._current_progress_remaining) if callable(self.delta) else self.delta
+        # the update just made came after num_timesteps of the run's steps: SB3's progress_remaining, counted here
+        delta = self.delta(1 - self.model.num_timesteps / self.total_timesteps) if callable(self.delta) else self.delta
         expected = lr / 1.5 if kl >= 2 * delta else lr * 1.5 if kl <= delta / 2 else lr
         # KLAdaptiveLR runs first, so the rate the next update will use is already set
         assert self.model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(min(max(expected, 1e-8), 1.0))
         assert self.model.kl_after_update == pytest.approx(kl, rel=1e-4, abs=1e-9)
         self.checked += 1
+        self.last_lr = self.model.policy.optimizer.param_groups[0]["lr"]
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
@@ -87,10 +98,12 @@ class GaussianPolicyKL(BaseCallback):
 )
 def test_learning_rate_follows_the_measured_kl(algo, delta):
     model = algo("MlpPolicy", "Pendulum-v1", n_steps=128, seed=1, adaptive_lr_kwargs=dict(delta=delta))
-    check = GaussianPolicyKL(delta)
+    check = GaussianPolicyKL(delta, 5 * 128)
     model.learn(5 * 128, callback=check)
     assert check.checked == 4  # the fifth update's KL is applied at the end of training
     lr = model.policy.optimizer.param_groups[0]["lr"]
+    if callable(delta):  # the fifth update ran at progress 0, where δ is 0: every KL is above 2δ
+        assert lr == pytest.approx(max(check.last_lr / 1.5, 1e-8))
     if delta == 1e-9:  # the first updates are above the band (later ones, at a small η, may fall below it)
         assert lr < 0.03 / 1.5**2
     if delta == 1e6:
@@ -144,6 +157,9 @@ def test_kl_adaptive_lr_refuses_an_algorithm_that_overwrites_the_rate():
         (dict(delta="lin_0.02"), "delta"),  # rl-zoo3's spelling, which its YAML takes: here SB3's schedules
         (dict(delta=LinearSchedule(0.0, 0.0, 1.0)), "delta"),
         (dict(delta=LinearSchedule(0.02, -0.01, 1.0)), "delta"),
+        (dict(delta=lambda progress: "small"), "delta"),
+        (dict(delta=float("inf")), "delta"),
+        (dict(delta=True), "delta"),
         (dict(factor=1.0), "factor"),
         (dict(min_lr=0.0), "min_lr"),
     ],

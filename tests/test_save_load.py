@@ -356,7 +356,7 @@ def test_a_scheduled_trust_region_is_saved_with_the_model_and_given_again_says_n
     delta = loaded.adaptive_lr_kwargs["delta"]
     assert isinstance(delta, LinearSchedule) and (delta.start, delta.end, delta.end_fraction) == (0.02, 0.0, 1.0)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # rl-zoo3's -i gives the entry's schedule again: the same one
-        PPOKFAC.load(tmp_path / "annealed.zip", adaptive_lr_kwargs=dict(delta=LinearSchedule(0.02, 0.0, 1.0)))
+        warnings.simplefilter("error")  # rl-zoo3's -i gives the entry's schedule again: the same one, however spelt
+        PPOKFAC.load(tmp_path / "annealed.zip", adaptive_lr_kwargs=dict(delta=LinearSchedule(0.02, 0, 1)))
     with pytest.warns(UserWarning, match=r"adaptive_lr_kwargs given here replace the saved ones: delta 0.01"):
         PPOKFAC.load(tmp_path / "annealed.zip", adaptive_lr_kwargs=dict(delta=0.01))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -47,9 +48,12 @@ class KLAdaptiveLR(BaseCallback):
     ) -> None:
         super().__init__(verbose)
         if callable(delta):
-            _check("delta", delta, delta(1.0) > 0 and delta(0.0) >= 0, "a schedule > 0 at the start and >= 0 at the end")
+            ends = _values(delta, (1.0, 0.0))
+            ok = ends is not None and ends[0] > 0 and ends[1] >= 0
+            _check("delta", delta, ok, "a schedule of progress_remaining, > 0 at the start (1) and >= 0 at the end (0)")
         else:
-            _check("delta", delta, isinstance(delta, (int, float)) and delta > 0, "> 0, or a schedule of progress_remaining")
+            ok = isinstance(delta, numbers.Real) and not isinstance(delta, bool) and math.isfinite(delta) and delta > 0
+            _check("delta", delta, ok, "a finite number > 0, or a schedule of progress_remaining")
         _check("factor", factor, factor > 1, "> 1")
         _check("min_lr", min_lr, min_lr > 0, "> 0")
         _check("max_lr", max_lr, max_lr >= min_lr, f">= min_lr ({min_lr})")
@@ -59,13 +63,23 @@ class KLAdaptiveLR(BaseCallback):
         self.max_lr = max_lr
         self._seen_updates = 0
 
-    def target(self, progress_remaining: float = 1.0) -> float:
-        """δ for an update made at ``progress_remaining``."""
-        return float(self.delta(progress_remaining)) if callable(self.delta) else float(self.delta)
+    def target(self, progress_remaining: float | None = None) -> float:
+        """δ for an update made at ``progress_remaining`` (needed where δ is a schedule)."""
+        if not callable(self.delta):
+            return float(self.delta)
+        if progress_remaining is None:
+            raise ValueError("KLAdaptiveLR: a scheduled delta needs the update's progress_remaining")
+        # SB3's progress ends below 0 where a run is not a whole number of rollouts; schedules are defined on [0, 1]
+        value = _values(self.delta, (min(max(progress_remaining, 0.0), 1.0),))
+        if value is None or value[0] < 0:
+            raise ValueError(
+                f"KLAdaptiveLR: invalid delta={self.delta!r} at progress_remaining {progress_remaining}; allowed: >= 0"
+            )
+        return value[0]
 
-    def adapted(self, lr: float, kl: float, progress_remaining: float = 1.0) -> float:
-        """The learning rate after an update with learning rate ``lr``, made at ``progress_remaining``, that caused
-        a KL of ``kl``."""
+    def adapted(self, lr: float, kl: float, progress_remaining: float | None = None) -> float:
+        """The learning rate after an update with learning rate ``lr``, made at ``progress_remaining`` (needed where
+        δ is a schedule), that caused a KL of ``kl``."""
         delta = self.target(progress_remaining)
         if kl >= 2 * delta:
             lr = lr / self.factor
@@ -122,6 +136,15 @@ def callbacks_first(ours: Sequence[BaseCallback], callback: Any) -> Any:
         return callback
     others = [] if callback is None else callback if isinstance(callback, list) else [callback]
     return [*ours, *(c if isinstance(c, BaseCallback) else ConvertCallback(c) for c in others)]
+
+
+def _values(schedule: Callable[[float], float], at: tuple[float, ...]) -> tuple[float, ...] | None:
+    """A schedule's values at ``at``, or None where one is not a finite number."""
+    try:
+        values = tuple(float(schedule(progress)) for progress in at)
+    except (TypeError, ValueError):
+        return None
+    return values if all(math.isfinite(v) for v in values) else None
 
 
 def _check(name: str, value: Any, ok: bool, allowed: str) -> None:

@@ -25,6 +25,7 @@ import math
 import os
 import pathlib
 import sys
+import types
 import warnings
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
@@ -811,9 +812,13 @@ def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
 
 
 def _same(saved: Any, given: Any) -> bool:
-    """Whether a given setting is the saved one; schedules (δ's) by their repr, which SB3's schedule classes spell
-    out and a function's address makes unique."""
-    return bool(saved == given) or (callable(saved) and callable(given) and repr(saved) == repr(given))
+    """Whether a given setting is the saved one: a schedule object (SB3's ``LinearSchedule``, δ's) by its type and
+    attributes; a function only as itself (one saved and loaded is another object, and says so)."""
+    if saved is given or (not callable(saved) and bool(saved == given)):
+        return True
+    if isinstance(saved, types.FunctionType) or isinstance(given, types.FunctionType):
+        return False
+    return type(saved) is type(given) and bool(getattr(saved, "__dict__", None)) and vars(saved) == vars(given)
 
 
 def _warn_changed(algorithm: str, name: str, saved: dict[str, Any], changes: dict[str, Any]) -> None:
