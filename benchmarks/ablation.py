@@ -200,7 +200,7 @@ FIFTH_ROUND = Round(
         "environments of ΔAUC / |PPOSGD's AUC| goes on to seeds 3 and 4 (the 1M-step, 5-seed stage), if that mean",
         "is above 0; otherwise none does.",
     ),
-    facts=lambda settings: _hopper_early_and_late(settings),
+    facts=_hopper_early_and_late,
     budget=FINAL_BUDGET,
 )
 ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND)
