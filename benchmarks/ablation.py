@@ -47,12 +47,14 @@ from curves import (  # noqa: E402
     max_average,
     max_average_evaluation,
     per_seed,
+    std_share,
     train_time,
 )
 from judging import ALPHA, gap_closed, holm, mean_ci, not_inferior, relative_change, verdict, welch  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
+DIAGNOSTICS = ROOT / "benchmarks" / "results" / "diagnostics"
 SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
 DOCS = ROOT / "docs"
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
@@ -203,7 +205,69 @@ FIFTH_ROUND = Round(
     facts=_hopper_early_and_late,
     budget=FINAL_BUDGET,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND)
+
+
+def _damping_kl_split(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """The std's share of the KL over Reacher's first 40 updates in the KL-split diagnosis (one seed each)."""
+    return {
+        name: std_share(DIAGNOSTICS / f"{algo}__Reacher-v5__{variant}__100k__s0.csv", 40)
+        for name, (algo, variant) in {
+            "pposgd": PPOSGD,
+            "defaults": ("ppokfac", "default"),
+            "damping_0_1": ("ppokfac", "damping_0.1"),
+            "damping_1": ("ppokfac", "damping_1"),
+        }.items()
+    }
+
+
+SIXTH_ROUND = Round(
+    "screen_damping",
+    "sixth",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "the actor's damping",
+    (
+        "Reacher's early return is mostly the control cost of exploration (Σ a² per step, actions clipped to",
+        "[−1, 1]), so its early curve follows the fall of the policy's std. How each update's KL divides between the",
+        "mean and the std (the curves' `kl_std`; `benchmarks/sweeps/diagnose_kl_split.yml`, one seed, the std's share",
+        "of the KL summed over the first 40 updates): PPOSGD {pposgd}, 0.4.0's defaults {defaults}. K-FAC divides",
+        "the gradient by the Fisher's eigenvalues plus the damping, so the directions where the Fisher is flat, where",
+        "a 2048-sample gradient is least certain, get the largest steps and a share of the KL; the damping (0.01, the",
+        "report's code's) bounds them. With the actor's damping at 0.1 the std's share is {damping_0_1}, at 1.0",
+        "{damping_1}. The changes",
+        "(`benchmarks/sweeps/ablation.yml`, group `screen_damping`): the actor's K-FAC damping 0.1 (the critic's, and",
+        "sb3-contrib TRPO's conjugate-gradient damping) and 1.0, over 0.4.0's defaults.",
+        "",
+        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
+        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
+        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
+        "above 0; otherwise none does.",
+    ),
+    facts=_damping_kl_split,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A round's choice at 1M steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its own),
+    against 0.4.0's defaults, and the rule between the two.
+
+    :param group: the sweep group that holds the stage's runs
+    :param after: the round whose choice it runs; the stage's section follows that round's
+    :param figures: the prefix of its figures' names
+    :param rule_as: the rule it follows, in "(fixed before this stage's runs, as ...)"
+    """
+
+    group: str
+    after: Round
+    figures: str
+    rule_as: str
+
+
+THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one between ACKTR's two `log_std` settings")
+FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
+STAGES = (THIRD_STAGE, FOURTH_STAGE)
 
 
 # ---------------------------------------------------------------------------------------------------------- page
@@ -262,17 +326,17 @@ def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
         (algo, variant)
         for name, group in groups.items()
         if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
-        and name != THIRD_ROUND_FINAL_GROUP
+        and name not in {stage.group for stage in STAGES}
         and name not in {r.group for r in ROUNDS}
         for variant in group.get("variants", {})
         for algo in group["algos"]
     }
 
 
-def third_round_final_variants(sweep_file: Path) -> set[str]:
-    """The variants of the third round's 1M-step stage."""
+def stage_variants(sweep_file: Path, stage: Stage) -> set[str]:
+    """The variants of one round's 1M-step stage."""
     groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return set(groups.get(THIRD_ROUND_FINAL_GROUP, {}).get("variants", {}))
+    return set(groups.get(stage.group, {}).get("variants", {}))
 
 
 def _short(value: float) -> str:
@@ -626,20 +690,21 @@ def round_section(
     return lines + ["", outcome, ""]
 
 
-def third_round_final_section(
-    settings: dict[tuple[str, str, str], Runs], variants: set[str], budget: int, figures: Path
+def stage_section(
+    settings: dict[tuple[str, str, str], Runs], stage: Stage, variants: set[str], budget: int, figures: Path
 ) -> list[str]:
-    """The third round's choice at ``budget`` steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family
-    of its own), against 0.4.0's defaults, and the rule between the two."""
+    """A round's choice at ``budget`` steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its
+    own), against 0.4.0's defaults, and the rule between the two."""
     chosen = sorted(variants)
+    ordinal = stage.after.ordinal
     lines = [
-        f"## The third round at {_k(budget)} steps × {FINAL_SEEDS} seeds",
+        f"## The {ordinal} round at {_k(budget)} steps × {FINAL_SEEDS} seeds",
         "",
-        f"The third round's choice ({', '.join(f'`{v}`' for v in chosen)}), {_k(budget)} steps × {FINAL_SEEDS} seeds on",
-        "each environment (`benchmarks/sweeps/ablation.yml`, group `final_over_0_4`), against PPOSGD's and 0.4.0's",
+        f"The {ordinal} round's choice ({', '.join(f'`{v}`' for v in chosen)}), {_k(budget)} steps × {FINAL_SEEDS} seeds on",
+        f"each environment (`benchmarks/sweeps/ablation.yml`, group `{stage.group}`), against PPOSGD's and 0.4.0's",
         "defaults' runs of the second stage. Against PPOSGD, the second stage's verdicts, with Holm's correction over",
         "this stage's own comparisons (candidate × 3 environments × 2 measures). **The rule** (fixed before this",
-        "stage's runs, as the one between ACKTR's two `log_std` settings): PPOKFAC's default becomes the candidate if",
+        f"stage's runs, as {stage.rule_as}): PPOKFAC's default becomes the candidate if",
         "its mean AUC over 1M steps is above 0.4.0's defaults' on more of the three environments; otherwise 0.4.0's",
         "defaults stay.",
         "",
@@ -650,9 +715,9 @@ def third_round_final_section(
         return lines + ["*(no runs of this stage yet)*", ""]
     lines += table
     for env, rows in shown.items():
-        name = f"over_0_4_{env.split('-')[0].lower()}.png"
+        name = f"{stage.figures}_{env.split('-')[0].lower()}.png"
         plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
-        lines += [f"![{env}, the third round at {_k(budget)} steps](ablation/{name})", ""]
+        lines += [f"![{env}, the {ordinal} round at {_k(budget)} steps](ablation/{name})", ""]
     lines += [
         "### Against 0.4.0's defaults",
         "",
@@ -684,7 +749,7 @@ def write_page(
     final: dict[tuple[str, str, str], Runs] | None = None,
     candidates: set[tuple[str, str]] = frozenset(),  # type: ignore[assignment]
     rounds: Sequence[tuple[Round, set[str]]] = (),
-    third_round_final: set[str] = frozenset(),  # type: ignore[assignment]
+    stages: Sequence[tuple[Stage, set[str]]] = (),
 ) -> None:
     figures = out.parent / "ablation"
     n_runs = sum(s.n for s in settings.values() if s.env in ENVS and s.variant in variants)
@@ -782,16 +847,18 @@ def write_page(
     lines.append("")
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
-    # the third round's 1M-step stage follows the third round, before the rounds built on its choice
-    stage = third_round_final_section(final, third_round_final, FINAL_BUDGET, figures) if third_round_final and final else []
+    # a round's 1M-step stage follows the round, before the rounds built on its choice
+    pending = {
+        stage.after: stage_section(final, stage, chosen, FINAL_BUDGET, figures) for stage, chosen in stages if chosen and final
+    }
     for round_, changes in rounds:
         at = round_.budget or budget
         source = final if at == FINAL_BUDGET and final is not None else settings
         if changes:
             lines += round_section(source, at, round_, changes, figures)
-        if round_ is THIRD_ROUND:
-            lines, stage = lines + stage, []
-    lines += stage
+        lines += pending.pop(round_, [])
+    for section in pending.values():
+        lines += section
     lines += [
         "## How to replicate",
         "",
@@ -823,7 +890,7 @@ def main() -> None:
         final,
         final_settings(args.sweep),
         [(round_, round_variants(args.sweep, round_)) for round_ in ROUNDS],
-        third_round_final_variants(args.sweep),
+        [(stage, stage_variants(args.sweep, stage)) for stage in STAGES],
     )
     print(f"wrote {args.out} from {sum(s.n for s in settings.values())} runs")
 

@@ -166,6 +166,19 @@ def kl_quartiles(runs: Runs, start: int, stop: int) -> tuple[float, float, float
     return float(first), float(median), float(third)
 
 
+def std_share(path: Path, updates: int) -> str:
+    """The std's share of the KL summed over a run's first ``updates`` updates (its curve's ``kl_std`` over its
+    ``kl``), and the policy's std after them, as text: "(no run)" where the curve or its columns are missing."""
+    if not path.is_file():
+        return "(no run)"
+    with open(path) as file:
+        rows = [r for r in csv.DictReader(file)][:updates]
+    if len(rows) < updates or any(not r.get("kl_std") or not r.get("kl") for r in rows):
+        return "(no run)"
+    share = sum(float(r["kl_std"]) for r in rows) / sum(float(r["kl"]) for r in rows)
+    return f"{share:.2f} (std {float(rows[-1]['policy_std']):.2f} after them)"
+
+
 def train_time(runs: Runs, budget: int) -> float | None:
     """Mean over seeds of the seconds spent in train() up to the budget (None where a run did not record it)."""
     seconds = [float(np.interp(budget, t, s)) for t, s in runs.train_times if len(t)]

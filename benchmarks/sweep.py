@@ -19,6 +19,10 @@ Every run writes its learning curve as it goes, one row per iteration, to
 - ``trust_scale``: the last K-FAC step's trust-region scale ν (1: the KL clip did not bind; K-FAC runs only).
 - ``policy_std``: the mean standard deviation of a Gaussian policy, exp(``log_std``) (empty for other policies;
   runs committed before the column existed lack it).
+- ``kl_std``: the part of the update's KL that the change of a Gaussian policy's std accounts for,
+  KL(N(μ_old, σ_old) ‖ N(μ_old, σ_new)) averaged over the batch; the rest of ``kl`` is the mean's,
+  Σ (μ_new − μ_old)² / 2σ_new². Measured by the harness around ``train()`` (empty for other policies, and in runs
+  committed before the column existed).
 
 A group with ``world_size: N`` (N > 1) runs each of its runs data-parallel on N processes (torchrun on this
 machine, gloo, :mod:`sb3_kfac.common.distributed`), named ``...__s<seed>__w<N>``: ``n_timesteps`` is the run's
@@ -78,6 +82,7 @@ FIELDS = [
     "kl",
     "trust_scale",
     "policy_std",
+    "kl_std",
 ]
 EVAL_FIELDS = ["due", "timesteps", "mean_return", "std_return", "episodes"]
 
@@ -177,6 +182,23 @@ def _policy_std(model: Any) -> str:
     return f"{log_std.detach().exp().mean().item():.6g}"
 
 
+def std_kl(old: Any, new: Any) -> float | None:
+    """KL(N(μ_old, σ_old) ‖ N(μ_old, σ_new)), the mean over the batch of the std's part of a Gaussian policy's KL,
+    summed over action dimensions; None for other distributions.
+
+    With r = σ_old² / σ_new², KL(N(μ_old, σ_old) ‖ N(μ_new, σ_new)) = Σ ½(r − 1 − log r) + Σ (μ_new − μ_old)² / 2σ_new²:
+    the first sum is this part, the second the mean's.
+    """
+    from torch.distributions import Normal
+
+    before, after = getattr(old, "distribution", None), getattr(new, "distribution", None)
+    if not isinstance(before, Normal) or not isinstance(after, Normal):
+        return None
+    ratio = (before.scale / after.scale) ** 2
+    part = 0.5 * (ratio - 1 - ratio.log())
+    return float((part.sum(-1) if part.dim() > 1 else part).mean().item())
+
+
 def run_one(run: Run, results: Path) -> None:
     import numpy as np
     import torch
@@ -193,6 +215,7 @@ def run_one(run: Run, results: Path) -> None:
     start = time.perf_counter()
     train_time = [0.0]
     measured_kl: list[float | None] = [None]
+    measured_std_kl: list[float | None] = [None]
 
     class CurveWriter(BaseCallback):
         """One row per iteration, written when the iteration's train() is over (SB3 has no event after it)."""
@@ -223,6 +246,7 @@ def run_one(run: Run, results: Path) -> None:
                     "kl": "" if kl is None else f"{kl:.6g}",
                     "trust_scale": "" if optimizer is None else f"{optimizer.last_trust_scale:.6g}",
                     "policy_std": _policy_std(model),
+                    "kl_std": "" if measured_std_kl[0] is None else f"{measured_std_kl[0]:.6g}",
                 }
             )
             self.file.flush()
@@ -295,20 +319,23 @@ def run_one(run: Run, results: Path) -> None:
             raise SystemExit(f"{run.name}: started on {world_size} process(es), its group asks for {run.world_size}")
         timed = model.train
 
-        def policy_distribution() -> Any:
-            # read the buffer directly: its get() would draw a permutation and shift the run's random stream
-            buffer = model.rollout_buffer
-            observations = buffer.observations.reshape((-1, *buffer.obs_shape))
+        def policy_distribution(observations: Any) -> Any:
             with torch.no_grad():
-                return copy.copy(model.policy.get_distribution(obs_as_tensor(observations, model.device)))
+                return copy.copy(model.policy.get_distribution(observations))
 
         def train() -> None:
-            old = None if hasattr(model, "kl_after_update") else policy_distribution()
+            # read the buffer directly (its get() would draw a permutation and shift the run's random stream), and
+            # once: the first get() reorders the buffer's rows in place, from step-major to environment-major
+            buffer = model.rollout_buffer
+            observations = obs_as_tensor(buffer.observations.reshape((-1, *buffer.obs_shape)).copy(), model.device)
+            old = policy_distribution(observations)
             began = time.perf_counter()
             timed()
             train_time[0] += time.perf_counter() - began
-            if old is not None:
-                measured_kl[0] = mean_kl(old, policy_distribution())
+            new = policy_distribution(observations)
+            measured_std_kl[0] = std_kl(old, new)
+            if not hasattr(model, "kl_after_update"):
+                measured_kl[0] = mean_kl(old, new)
 
         model.train = train  # type: ignore[method-assign]
         evaluation = None

@@ -265,11 +265,17 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     )
     # the stage is a family of its own: not among the second stage's candidates
     assert ablation.final_settings(sweep_file) == {("ppokfac", baseline)}
-    assert ablation.third_round_final_variants(sweep_file) == {"choice"}
+    assert ablation.stage_variants(sweep_file, ablation.THIRD_STAGE) == {"choice"}
     out = tmp_path / "ablation.md"
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(
-        settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file), third_round_final={"choice"}
+        settings,
+        500_000,
+        out,
+        set(),
+        settings,
+        ablation.final_settings(sweep_file),
+        stages=[(ablation.THIRD_STAGE, {"choice"})],
     )
     stage = out.read_text().split("## The third round at 1M steps")[1]
     table = stage.split("### Against")[0]
@@ -289,14 +295,14 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     for seed in range(5):
         write_run(results, "ppokfac", "choice", "Reacher-v5", seed, 1_000_000, 1900 + (seed - 2) * 5.0)
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), third_round_final={"choice"})
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(ablation.THIRD_STAGE, {"choice"})])
     outcome = out.read_text().split("### The rule's outcome")[1]
     assert f"on 1 of 3 environments (HalfCheetah-v5): by the rule, PPOKFAC's default is **`{baseline}`**" in outcome
     # a seed short: no outcome
     for suffix in (".json", ".csv"):
         (results / f"ppokfac__Hopper-v5__choice__1000k__s4{suffix}").unlink()
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), third_round_final={"choice"})
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(ablation.THIRD_STAGE, {"choice"})])
     assert "*(`choice`: waiting for 5 seeds on every environment)*" in out.read_text()
 
 
@@ -378,3 +384,52 @@ def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_st
     # ΔAUC / PPOSGD's AUC: 505 / 1011
     assert "| annealed | 3 | 1011 [" in fifth and "| 505 [" in fifth
     assert "| annealed | 0.50 | 0.50 | 0.50 | 0.50 |" in fifth and "**annealed** goes on" in fifth
+
+
+def test_the_std_s_share_of_the_kl_sums_a_run_s_first_updates(tmp_path):
+    path = tmp_path / "ppokfac__Reacher-v5__default__100k__s0.csv"
+    rows = [(0.010, 0.001, 0.9), (0.020, 0.004, 0.8), (0.030, 0.010, 0.7), (0.5, 0.5, 0.1)]
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, ["timesteps", "kl", "kl_std", "policy_std"])
+        writer.writeheader()
+        for i, (kl, kl_std, std) in enumerate(rows, start=1):
+            writer.writerow({"timesteps": 2048 * i, "kl": kl, "kl_std": kl_std, "policy_std": std})
+    # the first 3 updates: (0.001 + 0.004 + 0.010) / (0.01 + 0.02 + 0.03) = 0.25, the std after the third
+    assert curves.std_share(path, 3) == "0.25 (std 0.70 after them)"
+    assert curves.std_share(path, 5) == "(no run)"  # fewer updates than asked for
+    assert curves.std_share(tmp_path / "missing.csv", 3) == "(no run)"
+    with open(path, "w", newline="") as file:  # a run from before the column
+        file.write("timesteps,kl,policy_std\n2048,0.01,0.9\n")
+    assert curves.std_share(path, 1) == "(no run)"
+
+
+def test_the_fourth_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    for env in ablation.ENVS:
+        for seed in range(5):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
+            write_run(results, "ppokfac", ablation.DEFAULTS_0_4[1], env, seed, 1_000_000, 1000 + seed)
+            write_run(results, "ppokfac", "wd", env, seed, 1_000_000, 1500 + seed)
+    sweep_file = tmp_path / "ablation.yml"
+    sweep_file.write_text(
+        "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
+        f"  {ablation.FOURTH_STAGE.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      wd: {{}}\n"
+        f"  {ablation.FOURTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 500000\n    variants:\n      wd: {{}}\n"
+        f"  {ablation.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      lin: {{}}\n"
+    )
+    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate")}
+    assert ablation.stage_variants(sweep_file, ablation.FOURTH_STAGE) == {"wd"}
+    out = tmp_path / "ablation.md"
+    rounds = [(r, ablation.round_variants(sweep_file, r)) for r in (ablation.FOURTH_ROUND, ablation.FIFTH_ROUND)]
+    stages = [(s, ablation.stage_variants(sweep_file, s)) for s in ablation.STAGES]
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), rounds, stages)
+    page = out.read_text()
+    # between the fourth round and the fifth, with the group it ran in and figures of its own
+    assert page.index("## The fourth round:") < page.index("## The fourth round at 1M steps") < page.index("## The fifth")
+    stage = page.split("## The fourth round at 1M steps")[1].split("## The fifth")[0]
+    assert f"group `{ablation.FOURTH_STAGE.group}`" in stage and "as the third round's 1M stage" in stage
+    assert "on 3 of 3 environments" in stage and "default is **`wd`**" in stage
+    assert (tmp_path / "ablation" / "over_delta_0_02_hopper.png").is_file()
+    assert "## The third round at" not in page  # no runs named for the third round's stage

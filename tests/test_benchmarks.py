@@ -68,12 +68,19 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
             assert all(np.isfinite(float(r["mean_return"])) for r in rows)
             assert 0 < train[0] < train[-1] < wall[-1]  # cumulative, train() a part of the whole
             assert int(rows[-1]["episodes"]) == 4096 // 200  # Pendulum's episodes last 200 steps
-            # every update moved the policy: PPOSGD's KL is measured by the harness, K-FAC's by the algorithm
-            assert all(0 < float(r["kl"]) < 1 for r in rows)
+            # every update with a learning rate moved the policy: PPOSGD's KL is measured by the harness, K-FAC's by
+            # the algorithm; PPOSGD's linear schedule is 0 at the last update of a run of 4 environments, whose KL is
+            # then exactly 0 (measured on the rows as they were before train() reordered them)
+            moved = [r for r in rows if float(r["learning_rate"]) > 0]
+            assert all(0 < float(r["kl"]) < 1 for r in moved)
+            assert len(moved) == len(rows) - (algo == "pposgd")
+            assert all(float(r["kl"]) == 0 and float(r["kl_std"]) == 0 for r in rows if r not in moved)
             scales = [r["trust_scale"] for r in rows]
             assert all(0 < float(x) <= 1 for x in scales) if algo == "ppokfac" else scales == [""] * len(rows)
             # the Gaussian policy's std starts at exp(0) = 1 and the updates move it
             assert all(0 < float(r["policy_std"]) < 10 and float(r["policy_std"]) != 1.0 for r in rows)
+            # the std's part of the KL: of the same update, no more than its whole
+            assert all(0 < float(r["kl_std"]) <= float(r["kl"]) * (1 + 1e-4) for r in moved)
         summary = json.loads((results / f"{algo}__Pendulum-v1__small__4k__s0.json").read_text())
         assert summary["hyperparams"]["n_steps"] == "256" and summary["overrides"] == {"n_steps": 256}
         assert summary["final_return"] == pytest.approx(float(small[-1]["mean_return"]), abs=1e-3)
@@ -91,6 +98,28 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
     resumed = subprocess.run(command, capture_output=True, text=True, check=True).stdout
     assert "4 runs, 3 finished before, 1 to do" in resumed
     assert "[1/1] finished pposgd__Pendulum-v1__small__4k__s0" in resumed
+
+
+def test_the_std_s_part_of_the_kl_is_the_kl_between_gaussians_of_the_old_mean():
+    import torch
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from torch.distributions import Normal, kl_divergence
+
+    torch.manual_seed(0)
+    mean_old, mean_new = torch.randn(50, 3), torch.randn(50, 3)
+    log_std_old, log_std_new = torch.randn(3) * 0.3, torch.randn(3) * 0.3
+    old = DiagGaussianDistribution(3).proba_distribution(mean_old, log_std_old)
+    new = DiagGaussianDistribution(3).proba_distribution(mean_new, log_std_new)
+    expected = kl_divergence(Normal(mean_old, log_std_old.exp()), Normal(mean_old, log_std_new.exp())).sum(-1).mean()
+    assert sweep.std_kl(old, new) == pytest.approx(expected.item(), rel=1e-5)
+    # the rest of the whole KL is the mean's part, Σ Δμ² / 2σ_new²
+    whole = kl_divergence(old.distribution, new.distribution).sum(-1).mean().item()
+    mean_part = ((mean_new - mean_old) ** 2 / (2 * log_std_new.exp() ** 2)).sum(-1).mean().item()
+    assert whole - sweep.std_kl(old, new) == pytest.approx(mean_part, rel=1e-5)
+    assert sweep.std_kl(old, old) == pytest.approx(0.0, abs=1e-7)
+    categorical = DiagGaussianDistribution(3).proba_distribution(mean_old, log_std_old)
+    categorical.distribution = torch.distributions.Categorical(logits=mean_old)
+    assert sweep.std_kl(categorical, categorical) is None
 
 
 def test_a_sweep_s_evaluations_leave_the_training_as_it_was(tmp_path):

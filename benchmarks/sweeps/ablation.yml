@@ -227,6 +227,48 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: lin_0.04}
         kfac_kwargs: {kl_clip: 0.04}
+  # The fourth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The fourth round's outcome"), against PPOSGD
+  # and 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
+  # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
+  # three environments; otherwise 0.4.0's defaults stay.
+  final_over_delta_0_02:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.02+weight_decay_damping:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {kl_clip: 0.02, weight_decay_mode: damping}
+  # The sixth round: the actor's K-FAC damping, 0.01 (the report's code's) raised to 0.1 and to 1.0, over 0.4.0's
+  # defaults. In the first 40 updates on Reacher PPOSGD spends a third to a half of each update's KL on its std,
+  # PPOKFAC a few percent: K-FAC gives the largest steps to the directions where the Fisher is flat, where a
+  # 2048-sample gradient is least certain, bounded by the damping (benchmarks/sweeps/diagnose_kl_split.yml). Tested
+  # against the first 500k steps of 0.4.0's 1M-step runs; the rule, fixed before the round's runs: as the third
+  # round's.
+  screen_damping:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.01+damping_0.1:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {damping: 0.1}
+      kfac_critic_5+delta_0.01+damping_1:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {damping: 1.0}
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
