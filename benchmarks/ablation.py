@@ -227,16 +227,18 @@ SIXTH_ROUND = Round(
     "0.4.0 defaults",
     "the actor's damping",
     (
-        "Reacher's early return is mostly the control cost of exploration (Σ a² per step, actions clipped to",
-        "[−1, 1]), so its early curve follows the fall of the policy's std. How each update's KL divides between the",
-        "mean and the std (the curves' `kl_std`; `benchmarks/sweeps/diagnose_kl_split.yml`, one seed, the std's share",
-        "of the KL summed over the first 40 updates): PPOSGD {pposgd}, 0.4.0's defaults {defaults}. K-FAC divides",
-        "the gradient by the Fisher's eigenvalues plus the damping, so the directions where the Fisher is flat, where",
-        "a 2048-sample gradient is least certain, get the largest steps and a share of the KL; the damping (0.01, the",
-        "report's code's) bounds them. With the actor's damping at 0.1 the std's share is {damping_0_1}, at 1.0",
-        "{damping_1}. The changes",
-        "(`benchmarks/sweeps/ablation.yml`, group `screen_damping`): the actor's K-FAC damping 0.1 (the critic's, and",
-        "sb3-contrib TRPO's conjugate-gradient damping) and 1.0, over 0.4.0's defaults.",
+        "Reacher's return is the fingertip's distance plus the control cost Σ a² per step, actions clipped to",
+        "[−1, 1]: at the start (std 1) the control cost of exploration alone is about 52 per episode (E[min(a², 1)] =",
+        "0.52 per dimension, 2 dimensions, 50 steps) of the returns' −59, so the early curve depends on how fast the",
+        "std falls. How each update's KL divides between the mean and the std (the curves' `kl_std`;",
+        "`benchmarks/sweeps/diagnose_kl_split.yml`, one seed each, the std's share of the KL summed over the first",
+        "40 updates): PPOSGD {pposgd}, 0.4.0's defaults {defaults}. The round's hypothesis: K-FAC divides the",
+        "gradient by the Fisher's eigenvalues plus the damping, so the directions where the Fisher is flat, where a",
+        "2048-sample gradient is least certain, take large steps and spend KL that the std could use; a larger",
+        "damping bounds them. In the same diagnosis, with the actor's damping at 0.1 the std's share is",
+        "{damping_0_1}, at 1.0 {damping_1}. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_damping`):",
+        "the actor's K-FAC damping (0.01, the report's code's) at 0.1 (the critic's, and sb3-contrib TRPO's",
+        "conjugate-gradient damping) and at 1.0, over 0.4.0's defaults.",
         "",
         "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
         "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
@@ -848,9 +850,10 @@ def write_page(
     if final is not None:
         lines += final_section(final, candidates, FINAL_BUDGET, figures)
     # a round's 1M-step stage follows the round, before the rounds built on its choice
-    pending = {
-        stage.after: stage_section(final, stage, chosen, FINAL_BUDGET, figures) for stage, chosen in stages if chosen and final
-    }
+    pending: dict[Round, list[str]] = {}
+    for stage, chosen in stages:
+        if chosen and final:
+            pending.setdefault(stage.after, []).extend(stage_section(final, stage, chosen, FINAL_BUDGET, figures))
     for round_, changes in rounds:
         at = round_.budget or budget
         source = final if at == FINAL_BUDGET and final is not None else settings

@@ -168,14 +168,21 @@ def kl_quartiles(runs: Runs, start: int, stop: int) -> tuple[float, float, float
 
 def std_share(path: Path, updates: int) -> str:
     """The std's share of the KL summed over a run's first ``updates`` updates (its curve's ``kl_std`` over its
-    ``kl``), and the policy's std after them, as text: "(no run)" where the curve or its columns are missing."""
+    ``kl``), and the policy's std after them, as text; where it cannot be read, why, in parentheses."""
     if not path.is_file():
         return "(no run)"
     with open(path) as file:
         rows = [r for r in csv.DictReader(file)][:updates]
-    if len(rows) < updates or any(not r.get("kl_std") or not r.get("kl") for r in rows):
-        return "(no run)"
-    share = sum(float(r["kl_std"]) for r in rows) / sum(float(r["kl"]) for r in rows)
+    if len(rows) < updates:
+        return f"(the run has {len(rows)} of the {updates} updates)"
+    if "kl_std" not in rows[0]:
+        return "(the run has no kl_std column)"
+    # an update without a step has an empty kl and kl_std: it moved nothing, so it adds nothing to either sum
+    moved = [r for r in rows if r["kl"] and r["kl_std"]]
+    total = sum(float(r["kl"]) for r in moved)
+    if not total:
+        return "(no update moved the policy)"
+    share = sum(float(r["kl_std"]) for r in moved) / total
     return f"{share:.2f} (std {float(rows[-1]['policy_std']):.2f} after them)"
 
 

@@ -21,8 +21,9 @@ Every run writes its learning curve as it goes, one row per iteration, to
   runs committed before the column existed lack it).
 - ``kl_std``: the part of the update's KL that the change of a Gaussian policy's std accounts for,
   KL(N(μ_old, σ_old) ‖ N(μ_old, σ_new)) averaged over the batch; the rest of ``kl`` is the mean's,
-  Σ (μ_new − μ_old)² / 2σ_new². Measured by the harness around ``train()`` (empty for other policies, and in runs
-  committed before the column existed).
+  Σ (μ_new − μ_old)² / 2σ_new². Measured by the harness around ``train()`` (empty for other policies, for an
+  update in which K-FAC took no step, and in runs committed before the column existed). In a data-parallel run it
+  is rank 0's batch, where ``kl`` of a K-FAC run is the mean over the ranks.
 
 A group with ``world_size: N`` (N > 1) runs each of its runs data-parallel on N processes (torchrun on this
 machine, gloo, :mod:`sb3_kfac.common.distributed`), named ``...__s<seed>__w<N>``: ``n_timesteps`` is the run's
@@ -323,17 +324,24 @@ def run_one(run: Run, results: Path) -> None:
             with torch.no_grad():
                 return copy.copy(model.policy.get_distribution(observations))
 
-        def train() -> None:
-            # read the buffer directly (its get() would draw a permutation and shift the run's random stream), and
-            # once: the first get() reorders the buffer's rows in place, from step-major to environment-major
+        def buffer_rows() -> Any:
+            # read the buffer directly: its get() would draw a permutation and shift the run's random stream
             buffer = model.rollout_buffer
-            observations = obs_as_tensor(buffer.observations.reshape((-1, *buffer.obs_shape)).copy(), model.device)
+            if isinstance(buffer.observations, dict):
+                return {key: obs.reshape((-1, *buffer.obs_shape[key])) for key, obs in buffer.observations.items()}
+            return buffer.observations.reshape((-1, *buffer.obs_shape))
+
+        def train() -> None:
+            # the rows are read once, before train(): its first get() replaces them by a copy in another order
+            # (environment-major), so the old and the new policy are compared on the same observations
+            observations = obs_as_tensor(buffer_rows(), model.device)
             old = policy_distribution(observations)
             began = time.perf_counter()
             timed()
             train_time[0] += time.perf_counter() - began
             new = policy_distribution(observations)
-            measured_std_kl[0] = std_kl(old, new)
+            skipped = hasattr(model, "kl_after_update") and model.kl_after_update is None  # K-FAC took no step
+            measured_std_kl[0] = None if skipped else std_kl(old, new)
             if not hasattr(model, "kl_after_update"):
                 measured_kl[0] = mean_kl(old, new)
 

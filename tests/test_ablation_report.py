@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from scipy import stats
 
 from tests.test_benchmarks import _module
@@ -396,11 +397,30 @@ def test_the_std_s_share_of_the_kl_sums_a_run_s_first_updates(tmp_path):
             writer.writerow({"timesteps": 2048 * i, "kl": kl, "kl_std": kl_std, "policy_std": std})
     # the first 3 updates: (0.001 + 0.004 + 0.010) / (0.01 + 0.02 + 0.03) = 0.25, the std after the third
     assert curves.std_share(path, 3) == "0.25 (std 0.70 after them)"
-    assert curves.std_share(path, 5) == "(no run)"  # fewer updates than asked for
+    assert curves.std_share(path, 5) == "(the run has 4 of the 5 updates)"
     assert curves.std_share(tmp_path / "missing.csv", 3) == "(no run)"
+    with open(path, "w", newline="") as file:  # a K-FAC update that took no step has neither
+        file.write("timesteps,kl,kl_std,policy_std\n2048,0.01,0.002,0.9\n4096,,,0.9\n6144,0.03,0.002,0.8\n")
+    assert curves.std_share(path, 3) == "0.10 (std 0.80 after them)"
     with open(path, "w", newline="") as file:  # a run from before the column
         file.write("timesteps,kl,policy_std\n2048,0.01,0.9\n")
-    assert curves.std_share(path, 1) == "(no run)"
+    assert curves.std_share(path, 1) == "(the run has no kl_std column)"
+
+
+def test_the_sixth_round_quotes_the_kl_split_diagnosis_s_runs(monkeypatch):
+    groups = yaml.safe_load((ablation.ROOT / "benchmarks" / "sweeps" / "diagnose_kl_split.yml").read_text())["groups"]
+    names = {
+        f"{algo}__{env}__{variant}__{group['n_timesteps'] // 1000}k__s{seed}"
+        for group in groups.values()
+        for algo in group["algos"]
+        for env in group["envs"]
+        for variant in group.get("variants", {"default": {}})
+        for seed in group["seeds"]
+    }
+    read: list[str] = []
+    monkeypatch.setattr(ablation, "std_share", lambda path, updates: read.append(path.stem) or "x")
+    ablation.SIXTH_ROUND.facts({})
+    assert sorted(read) == sorted(names)
 
 
 def test_the_fourth_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(tmp_path):

@@ -245,11 +245,11 @@ groups:
         adaptive_lr_kwargs: {delta: 0.02}
         kfac_kwargs: {kl_clip: 0.02, weight_decay_mode: damping}
   # The sixth round: the actor's K-FAC damping, 0.01 (the report's code's) raised to 0.1 and to 1.0, over 0.4.0's
-  # defaults. In the first 40 updates on Reacher PPOSGD spends a third to a half of each update's KL on its std,
-  # PPOKFAC a few percent: K-FAC gives the largest steps to the directions where the Fisher is flat, where a
-  # 2048-sample gradient is least certain, bounded by the damping (benchmarks/sweeps/diagnose_kl_split.yml). Tested
-  # against the first 500k steps of 0.4.0's 1M-step runs; the rule, fixed before the round's runs: as the third
-  # round's.
+  # defaults. Over the first 40 updates on Reacher (one seed each, benchmarks/sweeps/diagnose_kl_split.yml) PPOSGD
+  # spends 0.29 of its KL on the std, 0.4.0's defaults 0.04. The hypothesis: K-FAC gives large steps to the directions
+  # where the Fisher is flat, where a 2048-sample gradient is least certain, and a larger damping bounds them.
+  # Tested against the first 500k steps of 0.4.0's 1M-step runs; the rule, fixed before the round's runs: as the
+  # third round's (docs/ablation.md, "The sixth round").
   screen_damping:
     algos: [ppokfac]
     base: {ppokfac: *report}

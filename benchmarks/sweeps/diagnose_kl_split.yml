@@ -1,9 +1,9 @@
 # A diagnosis, not a result (one seed, 100k steps): how each update's KL divides between the policy's mean and its
 # std (the curves' `kl` and `kl_std` columns) on Reacher-v5, whose early return is mostly the control cost of
 # exploration (Σ a² per step, actions clipped to [-1, 1]), so that the std's fall sets the early curve. PPOSGD,
-# PPOKFAC's defaults (0.4.0's), and the same with the actor's K-FAC damping raised from 0.01 to 0.1 and to 1.0:
-# the damping bounds the step along the directions where the Fisher is flat, where the sampled gradient is mostly
-# noise. The curves are in benchmarks/results/diagnostics/.
+# PPOKFAC's defaults (0.4.0's), and the same with the actor's K-FAC damping raised from 0.01 to 0.1 and to 1.0,
+# which bounds K-FAC's steps along the directions where the Fisher is flat (docs/ablation.md, "The sixth round",
+# quotes these runs). The curves are in benchmarks/results/diagnostics/.
 #
 #   python benchmarks/sweep.py benchmarks/sweeps/diagnose_kl_split.yml --results benchmarks/results/diagnostics
 groups:
