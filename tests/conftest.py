@@ -1,4 +1,5 @@
 import fcntl
+import os
 
 import pytest
 import torch
@@ -22,5 +23,8 @@ def torchrun_lock(tmp_path_factory):
         yield
 
 
-# two pytest-xdist workers on two cores: one torch thread each, not two fighting over a core
+# two pytest-xdist workers on two cores: one torch thread each, not two fighting over a core; the same for the
+# processes the tests start (CLI runs, benchmarks, torchrun), whose idle OpenMP threads would spin on the other core
 torch.set_num_threads(1)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")

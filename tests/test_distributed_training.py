@@ -29,6 +29,8 @@ import sb3_kfac.common.kfac_update as update_module
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, KLAdaptiveLR
 from sb3_kfac.common.distributed import Distributed
 
+# the ranks are forked from a server that has imported these once: spawned, each would import them anew (seconds)
+PRELOAD = ["torch", "gymnasium", "stable_baselines3", "sb3_kfac"]
 N_STEPS = 256
 BUFFER_FIELDS = ("observations", "actions", "rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
 
@@ -219,7 +221,8 @@ def _relative_difference(a: torch.Tensor, b: torch.Tensor) -> float:
 
 def _run_two(tmp_path: Path, worker: Any, algo: str, check: bool = True) -> list[dict]:
     outs = [str(tmp_path / f"rank{r}.pt") for r in range(2)]
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
     processes = [ctx.Process(target=worker, args=(rank, str(tmp_path / "store"), outs[rank], algo)) for rank in range(2)]
     for process in processes:
         process.start()
