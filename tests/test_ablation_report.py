@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,14 @@ def write_run(results: Path, algo: str, variant: str, env: str, seed: int, n_tim
             writer.writerow({"timesteps": t, "mean_return": level * t / n_timesteps})
     summary = dict(algo=algo, variant=variant, env=env, seed=seed, n_timesteps=n_timesteps, final_return=level)
     (results / f"{name}.json").write_text(json.dumps(summary))
+
+
+def write_levels(results: Path, seeds: Iterable[int], levels: dict[tuple[str, str], float]) -> None:
+    """1M-step runs of each (algorithm, variant) on every environment of the ablation, at ``level + seed``."""
+    for env in ablation.ENVS:
+        for seed in seeds:
+            for (algo, variant), level in levels.items():
+                write_run(results, algo, variant, env, seed, 1_000_000, level + seed)
 
 
 def test_measures_come_from_the_whole_curve():
@@ -358,11 +367,8 @@ def test_kl_quartiles_pool_every_seed_s_updates_in_the_window(tmp_path):
 def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_stage(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    for env in ablation.ENVS:
-        for seed in range(3):
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
-            write_run(results, "ppokfac", ablation.DEFAULTS_0_4[1], env, seed, 1_000_000, 1000 + seed)  # AUC 505
-            write_run(results, "ppokfac", "annealed", env, seed, 1_000_000, 2000 + seed)  # AUC 1010: +505
+    # AUC over 1M: 0.4.0's defaults 505, annealed 1010 (+505)
+    write_levels(results, range(3), {("pposgd", "default"): 2000, ablation.DEFAULTS_0_4: 1000, ("ppokfac", "annealed"): 2000})
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
@@ -423,33 +429,38 @@ def test_the_sixth_round_quotes_the_kl_split_diagnosis_s_runs(monkeypatch):
     assert sorted(read) == sorted(names)
 
 
-def test_the_fourth_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(tmp_path):
+@pytest.mark.parametrize(
+    ("stage", "next_heading"),
+    [(ablation.FOURTH_STAGE, "## The fifth round:"), (ablation.SIXTH_STAGE, "## How to replicate")],
+    ids=["fourth", "sixth"],
+)
+def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    for env in ablation.ENVS:
-        for seed in range(5):
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
-            write_run(results, "ppokfac", ablation.DEFAULTS_0_4[1], env, seed, 1_000_000, 1000 + seed)
-            write_run(results, "ppokfac", "wd", env, seed, 1_000_000, 1500 + seed)
+    levels = {("pposgd", "default"): 2000, ablation.DEFAULTS_0_4: 1000, ("ppokfac", "chosen"): 1500}
+    write_levels(results, range(5), levels)
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
-        f"  {ablation.FOURTH_STAGE.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      wd: {{}}\n"
-        f"  {ablation.FOURTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 500000\n    variants:\n      wd: {{}}\n"
+        f"  {stage.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      chosen: {{}}\n"
+        f"  {stage.after.group}:\n    algos: [ppokfac]\n    n_timesteps: 500000\n    variants:\n      chosen: {{}}\n"
         f"  {ablation.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      lin: {{}}\n"
     )
     assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate")}
-    assert ablation.stage_variants(sweep_file, ablation.FOURTH_STAGE) == {"wd"}
+    assert ablation.stage_variants(sweep_file, stage) == {"chosen"}
     out = tmp_path / "ablation.md"
-    rounds = [(r, ablation.round_variants(sweep_file, r)) for r in (ablation.FOURTH_ROUND, ablation.FIFTH_ROUND)]
+    rounds = [(r, ablation.round_variants(sweep_file, r)) for r in ablation.ROUNDS if r in (stage.after, ablation.FIFTH_ROUND)]
     stages = [(s, ablation.stage_variants(sweep_file, s)) for s in ablation.STAGES]
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, set(), rounds, stages)
     page = out.read_text()
-    # between the fourth round and the fifth, with the group it ran in and figures of its own
-    assert page.index("## The fourth round:") < page.index("## The fourth round at 1M steps") < page.index("## The fifth")
-    stage = page.split("## The fourth round at 1M steps")[1].split("## The fifth")[0]
-    assert f"group `{ablation.FOURTH_STAGE.group}`" in stage and "as the third round's 1M stage" in stage
-    assert "on 3 of 3 environments" in stage and "default is **`wd`**" in stage
-    assert (tmp_path / "ablation" / "over_delta_0_02_hopper.png").is_file()
-    assert "## The third round at" not in page  # no runs named for the third round's stage
+    # between its round and the next section, with the group it ran in and figures of its own
+    ordinal = stage.after.ordinal
+    heading = f"## The {ordinal} round at 1M steps"
+    assert page.index(f"## The {ordinal} round:") < page.index(heading) < page.index(next_heading)
+    section = page.split(heading)[1].split(next_heading)[0]
+    assert f"group `{stage.group}`" in section and "as the third round's 1M stage" in section
+    assert "on 3 of 3 environments" in section and "default is **`chosen`**" in section
+    assert (tmp_path / "ablation" / f"{stage.figures}_hopper.png").is_file()
+    # no runs named for the other stages: no sections of theirs
+    assert [line for line in page.splitlines() if line.startswith("## ") and "round at 1M" in line] == [f"{heading} × 5 seeds"]
