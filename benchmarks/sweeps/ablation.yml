@@ -269,6 +269,23 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {damping: 1.0}
+  # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
+  # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
+  # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
+  # three environments; otherwise 0.4.0's defaults stay. Hopper first: the screen's one environment against it.
+  final_damping:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.01+damping_1:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {damping: 1.0}
   # PPOSGD's Reacher seeds 3-4 (report.yml's group sample_complexity_seeds_3_4 names the same runs)
   final_pposgd_reacher_seeds_3_4:
     algos: [pposgd]
