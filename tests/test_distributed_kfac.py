@@ -14,14 +14,12 @@ from pathlib import Path
 import pytest
 import torch
 import torch.distributed as dist
-import torch.multiprocessing as mp
 from torch import nn
 
 from sb3_kfac.kfac import Factor, KFACOptimizer
 from sb3_kfac.kfac.distributed import DataParallel, assign
+from tests._processes import rank_context
 
-# the ranks are forked from a server that has imported these once: spawned, each would import them anew (seconds)
-PRELOAD = ["torch", "gymnasium", "stable_baselines3", "sb3_kfac"]
 SPLIT = (40, 24)
 STEPS = 3
 
@@ -116,8 +114,7 @@ def _worker(rank: int, store: str, out: str, mode: str) -> None:
 def _run_two(tmp_path: Path, mode: str) -> list[dict]:
     outs = [str(tmp_path / f"rank{r}.pt") for r in range(2)]
     processes = []
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(PRELOAD)
+    ctx = rank_context()
     for rank in range(2):
         process = ctx.Process(target=_worker, args=(rank, str(tmp_path / "store"), outs[rank], mode))
         process.start()

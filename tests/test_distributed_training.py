@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 import torch
 import torch.distributed as dist
-import torch.multiprocessing as mp
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.running_mean_std import RunningMeanStd
@@ -28,9 +27,8 @@ import sb3_kfac.common.critic as critic_module
 import sb3_kfac.common.kfac_update as update_module
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, KLAdaptiveLR
 from sb3_kfac.common.distributed import Distributed
+from tests._processes import rank_context
 
-# the ranks are forked from a server that has imported these once: spawned, each would import them anew (seconds)
-PRELOAD = ["torch", "gymnasium", "stable_baselines3", "sb3_kfac"]
 N_STEPS = 256
 BUFFER_FIELDS = ("observations", "actions", "rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
 
@@ -221,8 +219,7 @@ def _relative_difference(a: torch.Tensor, b: torch.Tensor) -> float:
 
 def _run_two(tmp_path: Path, worker: Any, algo: str, check: bool = True) -> list[dict]:
     outs = [str(tmp_path / f"rank{r}.pt") for r in range(2)]
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(PRELOAD)
+    ctx = rank_context()
     processes = [ctx.Process(target=worker, args=(rank, str(tmp_path / "store"), outs[rank], algo)) for rank in range(2)]
     for process in processes:
         process.start()
