@@ -201,9 +201,9 @@ class CurvatureRecorder:
 
 
 class _ForwardHook:
-    """The forward hook on every registered module, holding its optimizer weakly.
+    """The forward hook on every registered module inside a ``record_curvature()`` block, holding its optimizer weakly.
 
-    A copied or pickled model gets a hook that does nothing: its modules are not the ones the optimizer
+    A model copied or pickled inside a block gets a hook that does nothing: its modules are not the ones the optimizer
     preconditions, so they must not feed its factors (and the optimizer must not be copied with them).
     """
 
@@ -400,9 +400,7 @@ class KFACOptimizer(Optimizer):
         self.last_skip_reason: str | None = None  # why the last skipped step was skipped
         self._rejected_blocks: set[str] = set()  # blocks that had non-finite statistics rejected
         self._recorder: CurvatureRecorder | None = None
-        hook = _ForwardHook(self)
-        for helper in self.registration.module_helpers:
-            helper.module.register_forward_hook(hook)
+        self._hook = _ForwardHook(self)
         self._helper_of = {id(h.module): h for h in self.registration.module_helpers}
 
     @property
@@ -448,9 +446,13 @@ class KFACOptimizer(Optimizer):
             raise RuntimeError("KFACOptimizer.record_curvature() blocks cannot be nested")
         recorder = CurvatureRecorder(self)
         self._recorder = recorder
+        # hooked only inside the block: outside it (the rollouts' forward passes) a hook would cost every module call
+        handles = [helper.module.register_forward_hook(self._hook) for helper in self.registration.module_helpers]
         try:
             yield recorder
         finally:
+            for handle in handles:
+                handle.remove()
             self._recorder = None
             # the outputs' hooks hold the recorder: dropping its references to them breaks the cycle, so the
             # graph is freed by reference counting when the caller lets go, not by a later garbage collection
