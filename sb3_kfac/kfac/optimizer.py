@@ -201,25 +201,27 @@ class CurvatureRecorder:
 
 
 class _ForwardHook:
-    """The forward hook on every registered module inside a ``record_curvature()`` block, holding its optimizer weakly.
+    """The forward hook on a registered module inside a ``record_curvature()`` block: its helper, and its optimizer
+    held weakly.
 
     A model copied or pickled inside a block gets a hook that does nothing: its modules are not the ones the optimizer
     preconditions, so they must not feed its factors (and the optimizer must not be copied with them).
     """
 
-    def __init__(self, optimizer: KFACOptimizer | None) -> None:
+    def __init__(self, optimizer: KFACOptimizer | None, helper: ModuleHelper | None) -> None:
         self._optimizer = None if optimizer is None else weakref.ref(optimizer)
+        self._helper = helper
 
     def __call__(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
         optimizer = None if self._optimizer is None else self._optimizer()
-        if optimizer is not None:
-            optimizer._forward_hook(module, inputs, output)
+        if optimizer is not None and self._helper is not None:
+            optimizer._forward_hook(self._helper, inputs, output)
 
     def __deepcopy__(self, memo: dict[int, Any]) -> _ForwardHook:
-        return _ForwardHook(None)
+        return _ForwardHook(None, None)
 
-    def __reduce__(self) -> tuple[type, tuple[None]]:
-        return (_ForwardHook, (None,))
+    def __reduce__(self) -> tuple[type, tuple[None, None]]:
+        return (_ForwardHook, (None, None))
 
 
 Decompositions = dict[tuple[str, int], tuple[Tensor, Tensor | None] | None]  # (block, 0 = A / 1 = G) -> result
@@ -400,8 +402,6 @@ class KFACOptimizer(Optimizer):
         self.last_skip_reason: str | None = None  # why the last skipped step was skipped
         self._rejected_blocks: set[str] = set()  # blocks that had non-finite statistics rejected
         self._recorder: CurvatureRecorder | None = None
-        self._hook = _ForwardHook(self)
-        self._helper_of = {id(h.module): h for h in self.registration.module_helpers}
 
     @property
     def float32_eigh_dim(self) -> int | None:
@@ -447,7 +447,7 @@ class KFACOptimizer(Optimizer):
         recorder = CurvatureRecorder(self)
         self._recorder = recorder
         # hooked only inside the block: outside it (the rollouts' forward passes) a hook would cost every module call
-        handles = [helper.module.register_forward_hook(self._hook) for helper in self.registration.module_helpers]
+        handles = [h.module.register_forward_hook(_ForwardHook(self, h)) for h in self.registration.module_helpers]
         try:
             yield recorder
         finally:
@@ -463,12 +463,9 @@ class KFACOptimizer(Optimizer):
             stats = self.distributed.average_statistics(stats, self.factors, reference.device, reference.dtype, self.steps)
         self.merge_statistics(stats)
 
-    def _forward_hook(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
+    def _forward_hook(self, helper: ModuleHelper, inputs: tuple[Any, ...], output: Tensor) -> None:
         recorder = self._recorder
         if recorder is None or not torch.is_grad_enabled():
-            return
-        helper = self._helper_of.get(id(module))
-        if helper is None:
             return
         # statistics of detached tensors build no graph: no no_grad() context needed on this hot path
         recorder.accumulator(helper.name).add_a(helper.a_statistic(inputs[0].detach()))
