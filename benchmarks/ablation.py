@@ -76,9 +76,45 @@ DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
 THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
 # the third round's choice, the fourth round's baseline
 DELTA_0_02 = ("ppokfac", "kfac_critic_5+delta_0.02")
-# ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
-ACKTR_LOG_STD = ("kfac_critic_5+delta_0.01+log_std_damping", "kfac_critic_5+delta_0.01")
 ACKTR_RULE_SEEDS = frozenset({0, 1, 2})
+
+
+@dataclass(frozen=True)
+class AcktrRule:
+    """A rule between two of ACKTR's settings at 1M steps, fixed before the challenger's runs: ACKTR's default becomes
+    the challenger if its mean AUC is higher than the incumbent's on more of the three environments.
+
+    :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise
+    :param challenger: the variant tested against it
+    :param between: what the two settings are, after "Between ACKTR's"
+    :param before: whose runs the rule was written down before, after "written down before"
+    :param challenger_name: the challenger, as the sentence that counts its environments names it
+    """
+
+    incumbent: str
+    challenger: str
+    between: str
+    before: str
+    challenger_name: str
+
+
+# ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
+ACKTR_LOG_STD = AcktrRule(
+    "kfac_critic_5+delta_0.01+log_std_damping",
+    "kfac_critic_5+delta_0.01",
+    "two `log_std` settings",
+    "the exact block's runs",
+    "`log_std` by its exact block",
+)
+# the actor's damping 0.01 (ACKTR's default) against 1.0 (PPOKFAC's sixth round's choice)
+ACKTR_DAMPING = AcktrRule(
+    "kfac_critic_5+delta_0.01",
+    "kfac_critic_5+delta_0.01+damping_1",
+    "damping 0.01 and 1.0",
+    "the damping 1.0 runs",
+    "damping 1.0",
+)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_DAMPING)
 
 
 @dataclass(frozen=True)
@@ -525,7 +561,7 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
             cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget))]
             cells += ["—" if evaluated is None else f"{fmt(evaluated[0])} ({evaluated[1]} seeds)", f"{published:g}"]
             lines.append("| " + " | ".join(cells) + " |")
-    return lines + [""] + acktr_log_std_rule(settings, budget)
+    return lines + [""] + [line for rule in ACKTR_RULES for line in acktr_rule(settings, budget, rule)]
 
 
 def _ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
@@ -542,24 +578,26 @@ def _ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
     ]
 
 
-def acktr_log_std_rule(settings: dict[tuple[str, str, str], Runs], budget: int) -> list[str]:
-    """The rule between ACKTR's two log_std settings, fixed before the exact block's runs: the default becomes the
-    one whose mean AUC is higher on more of the three environments."""
-    damping, exact = ACKTR_LOG_STD
-    # on the seeds the rule was written for: later seeds of a setting (final_acktr_evaluated's) leave it as it was
+def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> list[str]:
+    """One of ACKTR's rules between two settings (``AcktrRule``), read on the seeds it was written for."""
+    # later seeds of a setting (final_acktr_evaluated's) leave it as it was
     runs = {
         (v, env): None if found is None else found.only(ACKTR_RULE_SEEDS)
-        for v in ACKTR_LOG_STD
+        for v in (rule.incumbent, rule.challenger)
         for env in PUBLISHED_ACKTR
         for found in [settings.get(("acktr", v, env))]
     }
     if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
-        return [f"*(the rule between `{damping}` and `{exact}` waits for {MIN_SEEDS} seeds of each on every environment)*", ""]
-    ahead = _ahead_on({env: (runs[(exact, env)], runs[(damping, env)]) for env in PUBLISHED_ACKTR}, budget)
-    chosen = exact if len(ahead) * 2 > len(PUBLISHED_ACKTR) else damping
+        return [
+            f"*(the rule between `{rule.incumbent}` and `{rule.challenger}` waits for {MIN_SEEDS} seeds of each on every"
+            " environment)*",
+            "",
+        ]
+    ahead = _ahead_on({env: (runs[(rule.challenger, env)], runs[(rule.incumbent, env)]) for env in PUBLISHED_ACKTR}, budget)
+    chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else rule.incumbent
     return [
-        "Between ACKTR's two `log_std` settings the rule (written down before the exact block's runs) takes the one",
-        "whose mean AUC is higher on more of the three environments: `log_std` by its exact block is ahead on",
+        f"Between ACKTR's {rule.between} the rule (written down before {rule.before}) takes the one",
+        f"whose mean AUC is higher on more of the three environments: {rule.challenger_name} is ahead on",
         f"{len(ahead)} of 3 ({', '.join(ahead) or 'none'}), so the rule takes **`{chosen}`**.",
         "",
     ]
@@ -623,6 +661,10 @@ def final_section(
         "seeds whose group evaluates them (`final_acktr_evaluated`), the TD3 paper's own measure: the maximum over the",
         "evaluations of their mean over those seeds, 10 episodes of the deterministic policy every 10k steps (theirs:",
         "every 5k). A rough scale, not a test: the versions and the seeds differ.",
+        "",
+        "`kfac_critic_5+delta_0.01+damping_1` (group `screen_acktr_damping`, seeds 0–2): the actor's damping 1.0",
+        "instead of 0.01, PPOKFAC's sixth round's choice, whose gain at 500k steps was largest on Reacher, where ACKTR",
+        "is furthest below the published figure. ACKTR is judged at 1M steps, so its screen runs there.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)

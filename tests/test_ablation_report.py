@@ -234,25 +234,32 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     assert "no change goes on" in out.read_text()
 
 
-def test_the_acktr_rule_takes_the_log_std_setting_with_the_higher_mean_auc_on_more_environments(tmp_path):
+@pytest.mark.parametrize("rule", ["log_std", "damping"])
+def test_an_acktr_rule_takes_the_challenger_where_its_mean_auc_is_higher_on_more_environments(tmp_path, rule):
     results = tmp_path / "runs"
     results.mkdir()
-    damping, exact = ablation.ACKTR_LOG_STD
+    chosen = ablation.ACKTR_LOG_STD if rule == "log_std" else ablation.ACKTR_DAMPING
+    incumbent, challenger = chosen.incumbent, chosen.challenger
     levels = {"Hopper-v5": (2000, 2500), "Reacher-v5": (-8.0, -5.0), "InvertedDoublePendulum-v5": (9000, 1000)}
-    for env, (with_damping, with_exact) in levels.items():
+    for env, (with_incumbent, with_challenger) in levels.items():
         for seed in range(3):
-            write_run(results, "acktr", damping, env, seed, 1_000_000, with_damping + seed)
+            write_run(results, "acktr", incumbent, env, seed, 1_000_000, with_incumbent + seed)
             if not (env == "Hopper-v5" and seed == 2):
-                write_run(results, "acktr", exact, env, seed, 1_000_000, with_exact + seed)
+                write_run(results, "acktr", challenger, env, seed, 1_000_000, with_challenger + seed)
     settings = ablation.load(results, 1_000_000)
-    assert "waits for 3 seeds" in "\n".join(ablation.acktr_log_std_rule(settings, 1_000_000))
-    write_run(results, "acktr", exact, "Hopper-v5", 2, 1_000_000, 2502)
-    rule = "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000))
-    assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{exact}`**" in rule
-    # later seeds of the exact block (an evaluated group's) leave the rule as it was
+    assert "waits for 3 seeds" in "\n".join(ablation.acktr_rule(settings, 1_000_000, chosen))
+    write_run(results, "acktr", challenger, "Hopper-v5", 2, 1_000_000, 2502)
+    text = "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
+    assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{challenger}`**" in text
+    # later seeds of the challenger (an evaluated group's) leave the rule as it was
     for seed in range(3, 8):
-        write_run(results, "acktr", exact, "InvertedDoublePendulum-v5", seed, 1_000_000, 99_999)
-    assert "\n".join(ablation.acktr_log_std_rule(ablation.load(results, 1_000_000), 1_000_000)) == rule
+        write_run(results, "acktr", challenger, "InvertedDoublePendulum-v5", seed, 1_000_000, 99_999)
+    assert "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen)) == text
+    # behind on two of three: the incumbent stays
+    for seed in range(3):
+        write_run(results, "acktr", challenger, "Reacher-v5", seed, 1_000_000, -50.0)
+    text = "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
+    assert f"ahead on\n1 of 3 (Hopper-v5), so the rule takes **`{incumbent}`**" in text
 
 
 def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):

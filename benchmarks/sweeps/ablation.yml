@@ -311,6 +311,24 @@ groups:
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants: *candidate_exact
+  # ACKTR with the actor's damping 1.0, PPOKFAC's sixth round's choice at 500k steps (its screen's gain was largest on
+  # Reacher, where ACKTR is furthest below the published figure), against ACKTR's defaults (final_acktr_log_std_exact's
+  # runs). ACKTR is judged at 1M steps, so its screen runs there. The rule, written down before these runs: ACKTR's
+  # default damping becomes 1.0 if its mean AUC over 1M steps is higher on more of the three environments
+  # (docs/ablation.md, "ACKTR against the published ACKTR"). Reacher first: the one where a gain is expected.
+  screen_acktr_damping:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [Reacher-v5, InvertedDoublePendulum-v5, Hopper-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.01+damping_1:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {damping: 1.0}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
   # the published ACKTR"). The rule between ACKTR's log_std settings stays on seeds 0-2.
