@@ -19,6 +19,9 @@ a run depends on its length, so these are the steps of a run of length T. For PP
 decays linearly over the run, they are the first half of a 1M-step run, the comparison that the 1M-step
 stage makes.
 
+What each later round asks and its rule are in ablation_rounds.py; the tables and the rules' arithmetic in
+ablation_tables.py; this file writes the page.
+
     python benchmarks/ablation.py          # reads benchmarks/results/runs, writes docs/ablation.md + docs/ablation/*.png
 """
 
@@ -26,305 +29,45 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
-import yaml
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from curves import (  # noqa: E402
-    GRID_STEP,
-    MEASURES,
-    Runs,
-    at,
-    grid,
-    kl_quartiles,
-    load,
-    max_average,
-    max_average_evaluation,
-    per_seed,
-    std_share,
-    train_time,
-)
-from judging import ALPHA, gap_closed, holm, mean_ci, not_inferior, relative_change, verdict, welch  # noqa: E402
-
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "benchmarks" / "results" / "runs"
-DIAGNOSTICS = ROOT / "benchmarks" / "results" / "diagnostics"
-SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
-DOCS = ROOT / "docs"
-ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
-MIN_SEEDS = 3
-DEFAULTS = ("ppokfac", "default")
-PPOSGD = ("pposgd", "default")
-FINAL_BUDGET = 1_000_000
-FINAL_SEEDS = 5
-FINAL_CHECKPOINTS = (250_000, 500_000, 1_000_000)
-# non-inferiority margin of the second stage, fixed before its runs: 10% of PPOSGD's mean (its absolute value)
-MARGIN = 0.10
-# the TD3 paper's Table 1 (Fujimoto et al. 2018): ACKTR's maximum average return over 1M steps, openai/baselines'
-# code on the v1 environments
-PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePendulum-v5": 9082.0}
-# the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
-THIRD_ROUND_GROUP = "screen_over_0_4"
-DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
-# the third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults, a family of its own
-THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
-# the third round's choice, the fourth round's baseline
-DELTA_0_02 = ("ppokfac", "kfac_critic_5+delta_0.02")
-ACKTR_RULE_SEEDS = frozenset({0, 1, 2})
-
-
-@dataclass(frozen=True)
-class AcktrRule:
-    """A rule between two of ACKTR's settings at 1M steps, fixed before the challenger's runs: ACKTR's default becomes
-    the challenger if its mean AUC is higher than the incumbent's on more of the three environments.
-
-    :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise
-    :param challenger: the variant tested against it
-    :param between: what the two settings are, after "Between ACKTR's"
-    :param before: whose runs the rule was written down before, after "written down before"
-    :param challenger_name: the challenger, as the sentence that counts its environments names it
-    """
-
-    incumbent: str
-    challenger: str
-    between: str
-    before: str
-    challenger_name: str
-
-
-# ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
-ACKTR_LOG_STD = AcktrRule(
-    "kfac_critic_5+delta_0.01+log_std_damping",
-    "kfac_critic_5+delta_0.01",
-    "two `log_std` settings",
-    "the exact block's runs",
-    "`log_std` by its exact block",
-)
-# the actor's damping 0.01 (ACKTR's default) against 1.0 (PPOKFAC's sixth round's choice)
-ACKTR_DAMPING = AcktrRule(
-    "kfac_critic_5+delta_0.01",
-    "kfac_critic_5+delta_0.01+damping_1",
-    "damping 0.01 and 1.0",
-    "the damping 1.0 runs",
-    "damping 1.0",
-)
-ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_DAMPING)
-
-
-@dataclass(frozen=True)
-class Round:
-    """A round of changes over a baseline at the screen's budget: a family of tests of its own, and its rule.
-
-    :param group: the sweep group that holds the round's changes
-    :param ordinal: "third", "fourth", ...: its headings and the names of its figures
-    :param baseline: (algorithm, variant) of the runs the changes are tested against
-    :param baseline_name: the baseline's name in the table's header
-    :param title: what the round changes, in its heading
-    :param intro: the paragraph that says why these changes, fixed with the round
-    :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
-    :param facts: the figures the intro quotes, read from the runs: ``{name}`` in the intro becomes ``facts(runs)[name]``
-    :param budget: the steps its runs are read up to; None: the screen's
-    """
-
-    group: str
-    ordinal: str
-    baseline: tuple[str, str]
-    baseline_name: str
-    title: str
-    intro: tuple[str, ...]
-    seeds: frozenset[int] = frozenset({0, 1, 2})
-    facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]] = lambda settings: {}
-    budget: int | None = None
-
-
-THIRD_ROUND = Round(
-    THIRD_ROUND_GROUP,
-    "third",
+from ablation_rounds import (  # noqa: E402
+    DEFAULTS,
     DEFAULTS_0_4,
-    "0.4.0 defaults",
-    "changes over 0.4.0's defaults",
-    (
-        "0.4.0's defaults (`kfac_critic_5+delta_0.01`, the second stage's choice) start slowly on Reacher (R@250k",
-        "−10.4 against PPOSGD's −5.3; its return is mostly the control cost, and the policy's std falls more slowly",
-        "than under PPOSGD) and trail PPOSGD on Hopper (R@250k 1506 against 1892). Each update's KL is held near δ",
-        "(the trust region's ν is 1 in 99% of updates), about 0.01, where PPOSGD's runs at 0.012–0.026 up to",
-        "250k steps on Reacher. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_over_0_4`): δ 0.02",
-        "with the trust region `kl_clip` scaled with it, and 4 epochs instead of 2 at δ 0.01.",
-        "",
-        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), as the",
-        "screen tests against the 0.2.0 defaults: Welch's interval, Holm's correction over this round's variants",
-        "per environment and measure, a family of its own. **The rule** (fixed before the round's runs): the",
-        "change with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step,",
-        "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
-    ),
+    DOCS,
+    ENVS,
+    FINAL_BUDGET,
+    FINAL_SEEDS,
+    MARGIN,
+    PPOSGD,
+    RESULTS,
+    ROUNDS,
+    STAGES,
+    SWEEP,
+    Round,
+    Stage,
+    ablation_variants,
+    final_settings,
+    round_variants,
+    stage_variants,
 )
-
-
-def _reacher_kl(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
-    """The quartiles of the KL per update between 200k and 500k steps on Reacher that motivated δ 0.04: PPOSGD's and
-    δ 0.02's."""
-
-    def quartiles(setting: tuple[str, str]) -> str:
-        runs = settings.get((*setting, "Reacher-v5"))
-        found = None if runs is None else kl_quartiles(runs, 200_000, 500_000)
-        if runs is None or found is None:
-            return "(no runs)"
-        return "/".join(f"{q:.3f}" for q in found) + f" ({runs.n} seeds)"
-
-    return {"pposgd_kl": quartiles(PPOSGD), "baseline_kl": quartiles(DELTA_0_02)}
-
-
-FOURTH_ROUND = Round(
-    "screen_over_delta_0_02",
-    "fourth",
-    DELTA_0_02,
-    "δ 0.02",
-    "changes over the third round's choice",
-    (
-        "Two changes over the third round's choice (`kfac_critic_5+delta_0.02`; `benchmarks/sweeps/ablation.yml`, group",
-        "`screen_over_delta_0_02`):",
-        "",
-        "- `kfac_critic_5+delta_0.02+weight_decay_damping`: the policy's weight decay (3e-4) in the damping only,",
-        "  as the reference's K-FAC (old_acktr_cont's `kfac.py`) has it, with no L2 term in the gradient. With the L2",
-        "  term the weights are pulled to 0 by about η·wd/λ per step along the flattest directions of the Fisher.",
-        "- `kfac_critic_5+delta_0.04`: δ 0.04 with `kl_clip` 0.04. From δ 0.01 to 0.02 Reacher's AUC at 500k rose",
-        "  from −18.7 to −14.3, and between 200k and 500k steps on Reacher PPOSGD's KL per update has the quartiles",
-        "  {pposgd_kl} where δ 0.02 holds it at {baseline_kl}.",
-        "",
-        "Each is tested against δ 0.02's runs at {budget} (every seed they have), as the third round tests against",
-        "0.4.0's defaults, a family of its own. **The rule** (fixed before the round's runs): the change with the",
-        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to a 1M-step, 5-seed stage, if",
-        "that mean is above 0; otherwise none does.",
-    ),
-    facts=_reacher_kl,
+from ablation_tables import (  # noqa: E402
+    acktr_rows,
+    against_defaults_rows,
+    ahead_on,
+    final_rows,
+    ksteps,
+    label,
+    screen_rows,
 )
-
-
-def _hopper_early_and_late(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
-    """Hopper's mean returns at 250k and at 1M steps of δ 0.02 against 0.4.0's δ 0.01, which motivated annealing δ."""
-    found = [settings.get((*setting, "Hopper-v5")) for setting in (DELTA_0_02, DEFAULTS_0_4)]
-    runs = [r for r in found if r is not None]
-    if len(runs) < len(found):
-        return {"early": "(no runs)", "late": "(no runs)", "seeds": "(no runs)"}
-    facts = {
-        name: " against ".join(f"{at(r, step).mean():.0f}" for r in runs)
-        for name, step in (("early", 250_000), ("late", FINAL_BUDGET))
-    }
-    return {**facts, "seeds": " and ".join(str(r.n) for r in runs)}
-
-
-FIFTH_ROUND = Round(
-    "screen_annealed_delta",
-    "fifth",
-    DEFAULTS_0_4,
-    "0.4.0 defaults",
-    "the trust region annealed over the run",
-    (
-        "PPOSGD anneals its learning rate linearly to 0 over the run (`lin_3e-4`); PPOKFAC holds each update's KL",
-        "near a constant δ to the end. On Hopper δ 0.02 learns faster early than 0.4.0's δ 0.01 and ends lower",
-        "(means over {seeds} seeds: R@250k {early}, R@1M {late}). The changes (`benchmarks/sweeps/ablation.yml`, group",
-        "`screen_annealed_delta`): δ annealed linearly to 0 over the run (`KLAdaptiveLR`'s `delta: lin_…`), from",
-        "0.02 (on average 0.01, as 0.4.0's) and from 0.04 (on average 0.02), each with `kl_clip` at its start.",
-        "An annealed δ depends on the run's length, so this round runs at 1M steps, not at the screen's 500k.",
-        "",
-        "Each is tested against 0.4.0's defaults' 1M-step runs (every seed they have), a family of its own, as the",
-        "third round. **The rule** (fixed before the round's runs): the change with the largest mean over the three",
-        "environments of ΔAUC / |PPOSGD's AUC| goes on to seeds 3 and 4 (the 1M-step, 5-seed stage), if that mean",
-        "is above 0; otherwise none does.",
-    ),
-    facts=_hopper_early_and_late,
-    budget=FINAL_BUDGET,
-)
-
-
-def _damping_kl_split(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
-    """The std's share of the KL over Reacher's first 40 updates in the KL-split diagnosis (one seed each)."""
-    return {
-        name: std_share(DIAGNOSTICS / f"{algo}__Reacher-v5__{variant}__100k__s0.csv", 40)
-        for name, (algo, variant) in {
-            "pposgd": PPOSGD,
-            "defaults": ("ppokfac", "default"),
-            "damping_0_1": ("ppokfac", "damping_0.1"),
-            "damping_1": ("ppokfac", "damping_1"),
-        }.items()
-    }
-
-
-SIXTH_ROUND = Round(
-    "screen_damping",
-    "sixth",
-    DEFAULTS_0_4,
-    "0.4.0 defaults",
-    "the actor's damping",
-    (
-        "Reacher's return is the fingertip's distance plus the control cost Σ a² per step, actions clipped to",
-        "[−1, 1]: at the start (std 1) the control cost of exploration alone is about 52 per episode (E[min(a², 1)] =",
-        "0.52 per dimension, 2 dimensions, 50 steps) of the returns' −59, so the early curve depends on how fast the",
-        "std falls. How each update's KL divides between the mean and the std (the curves' `kl_std`;",
-        "`benchmarks/sweeps/diagnose_kl_split.yml`, one seed each, the std's share of the KL summed over the first",
-        "40 updates): PPOSGD {pposgd}, 0.4.0's defaults {defaults}. The round's hypothesis: K-FAC divides the",
-        "gradient by the Fisher's eigenvalues plus the damping, so the directions where the Fisher is flat, where a",
-        "2048-sample gradient is least certain, take large steps and spend KL that the std could use; a larger",
-        "damping bounds them. In the same diagnosis, with the actor's damping at 0.1 the std's share is",
-        "{damping_0_1}, at 1.0 {damping_1}. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_damping`):",
-        "the actor's K-FAC damping (0.01, the report's code's) at 0.1 (the critic's, and sb3-contrib TRPO's",
-        "conjugate-gradient damping) and at 1.0, over 0.4.0's defaults.",
-        "",
-        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
-        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
-        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
-        "above 0; otherwise none does.",
-    ),
-    facts=_damping_kl_split,
-)
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND)
-
-
-@dataclass(frozen=True)
-class Stage:
-    """A round's choice at 1M steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its own),
-    against 0.4.0's defaults, and the rule between the two.
-
-    :param group: the sweep group that holds the stage's runs
-    :param after: the round whose choice it runs; the stage's section follows that round's
-    :param figures: the prefix of its figures' names
-    :param rule_as: the rule it follows, in "(fixed before this stage's runs, as ...)"
-    """
-
-    group: str
-    after: Round
-    figures: str
-    rule_as: str
-
-
-THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one between ACKTR's two `log_std` settings")
-FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
-SIXTH_STAGE = Stage("final_damping", SIXTH_ROUND, "damping", "the third round's 1M stage")
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE)
-
-
-# ---------------------------------------------------------------------------------------------------------- page
-
-
-def label(runs: Runs) -> str:
-    """The name of a setting on the page."""
-    if (runs.algo, runs.variant) == DEFAULTS:
-        return "PPOKFAC 0.2.0 defaults"
-    if (runs.algo, runs.variant) == PPOSGD:
-        return "PPOSGD"
-    if (runs.algo, runs.variant) == DEFAULTS_0_4:
-        return f"PPOKFAC 0.4.0 defaults ({runs.variant})"
-    return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
-
-
-def fmt(value: float) -> str:
-    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
+from curves import GRID_STEP, Runs, grid, load, per_seed, train_time  # noqa: E402
+from judging import gap_closed, relative_change  # noqa: E402
 
 
 def plot(env: str, settings: list[Runs], budget: int, path: Path, baseline: tuple[str, str] = DEFAULTS) -> None:
@@ -346,271 +89,14 @@ def plot(env: str, settings: list[Runs], budget: int, path: Path, baseline: tupl
     plt.close(fig)
 
 
-def ablation_variants(sweep_file: Path) -> set[str]:
-    """The variants of the ablation's screen: the family of comparisons (runs of other sweeps, and the third
-    round's, which asks another question, stay out of it)."""
-    groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return {
-        variant
-        for name, group in groups.items()
-        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET and name not in {r.group for r in ROUNDS}
-        for variant in group.get("variants", {})
-    }
-
-
-def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
-    """The (algorithm, variant) pairs of the ablation's second stage: its groups of 1M steps or more."""
-    groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return {
-        (algo, variant)
-        for name, group in groups.items()
-        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
-        and name not in {stage.group for stage in STAGES}
-        and name not in {r.group for r in ROUNDS}
-        for variant in group.get("variants", {})
-        for algo in group["algos"]
-    }
-
-
-def stage_variants(sweep_file: Path, stage: Stage) -> set[str]:
-    """The variants of one round's 1M-step stage."""
-    groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return set(groups.get(stage.group, {}).get("variants", {}))
-
-
-def _short(value: float) -> str:
-    return f"{value:.2f}".rstrip("0").rstrip(".")
-
-
-def screen_rows(
-    settings: dict[tuple[str, str, str], Runs],
-    env: str,
-    budget: int,
-    variants: set[str],
-    baseline: tuple[tuple[str, str], str] = (DEFAULTS, "defaults"),
-    score: tuple[str, Callable[[float, float, float], float]] = ("gap closed (AUC)", gap_closed),
-    fixed_family: bool = False,
-) -> tuple[list[Runs], list[str]]:
-    """The table of one environment: PPOSGD, the ``baseline`` (its key and its name in the header), then each of
-    ``variants`` with enough seeds, each tested against the baseline; the last column is ``score`` (its name,
-    and its value from the AUC means of the variant, the baseline and PPOSGD). Holm's family: the variants shown,
-    or with ``fixed_family`` all of ``variants``, one still short of its seeds counting with p = 1."""
-    reference, defaults = settings.get((*PPOSGD, env)), settings.get((*baseline[0], env))
-    if reference is None or defaults is None or reference.n < MIN_SEEDS or defaults.n < MIN_SEEDS:
-        return [], []
-    chosen = sorted(
-        (s for (algo, variant, e), s in settings.items() if algo == "ppokfac" and e == env and variant in variants),
-        key=lambda s: s.variant,
-    )
-    chosen = [s for s in chosen if s.n >= MIN_SEEDS]
-    tests = {m: [welch(per_seed(v, budget, m), per_seed(defaults, budget, m)) for v in chosen] for m in MEASURES}
-    padding = [1.0] * (len(variants) - len(chosen)) if fixed_family else []
-    adjusted = {m: holm([t[3] for t in tests[m]] + padding)[: len(chosen)] if tests[m] else [] for m in MEASURES}
-    header = f"| setting | seeds | AUC mean [95% CI] | R@T/2 | R@T | ΔAUC vs {baseline[1]} [95% CI], Holm p | ΔR@T, Holm p |"
-    lines = [header + f" {score[0]} |", "|---|---|---|---|---|---|---|---|"]
-    ref_auc, def_auc = per_seed(reference, budget, "auc").mean(), per_seed(defaults, budget, "auc").mean()
-    for i, runs in enumerate([reference, defaults, *chosen]):
-        auc = per_seed(runs, budget, "auc")
-        low, high = mean_ci(auc)
-        cells = [
-            label(runs),
-            str(runs.n),
-            f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]",
-            fmt(per_seed(runs, budget, "half").mean()),
-            fmt(per_seed(runs, budget, "end").mean()),
-        ]
-        if i < 2:
-            cells += ["", "", _short(score[1](auc.mean(), def_auc, ref_auc))]
-        else:
-            d, lo, hi, _ = tests["auc"][i - 2]
-            d_end, lo_end, hi_end, _ = tests["end"][i - 2]
-            cells += [
-                f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {adjusted['auc'][i - 2]:.2f}",
-                f"{fmt(d_end)} [{fmt(lo_end)}, {fmt(hi_end)}], {adjusted['end'][i - 2]:.2f}",
-                f"{score[1](auc.mean(), def_auc, ref_auc):.2f}",
-            ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return [reference, defaults, *chosen], lines + [""]
-
-
-def _k(step: int) -> str:
-    return f"{step // 1000}k" if step < 1_000_000 else f"{step / 1e6:g}M"
-
-
-def _compare_fixed_family(
-    settings: dict[tuple[str, str, str], Runs], chosen: list[str], reference: tuple[str, str], budget: int
-) -> tuple[list[tuple[str, str, str, np.ndarray, np.ndarray]], list[tuple[float, float, float, float]], list[float], int]:
-    """PPOKFAC's ``chosen`` variants against ``reference`` on the AUC and R@T, wherever both have their seeds.
-
-    Returns the comparisons (env, variant, measure, per-seed values of each side), Welch's test of each, its
-    Holm-adjusted p over the family fixed in advance (variant × environment × 2 measures; one still short of its
-    seeds counts with p = 1), and the family's size.
-    """
-    family = len(chosen) * len(ENVS) * 2
-    compared = []
-    for env in ENVS:
-        theirs = settings.get((*reference, env))
-        for variant in chosen:
-            runs = settings.get(("ppokfac", variant, env))
-            if theirs is not None and runs is not None and min(runs.n, theirs.n) >= FINAL_SEEDS:
-                for measure in ("auc", "end"):
-                    compared.append(
-                        (env, variant, measure, per_seed(runs, budget, measure), per_seed(theirs, budget, measure))
-                    )
-    tests = [welch(mine, other) for *_, mine, other in compared]
-    adjusted = holm([t[3] for t in tests] + [1.0] * (family - len(compared)))
-    return compared, tests, adjusted, family
-
-
-def final_rows(
-    settings: dict[tuple[str, str, str], Runs],
-    candidates: set[tuple[str, str]],
-    budget: int,
-    shown_baseline: tuple[str, str] = DEFAULTS,
-) -> tuple[list[str], dict[str, list[Runs]]]:
-    """The second stage's table: PPOKFAC's candidates against PPOSGD at ``budget`` steps on each environment, with
-    ``shown_baseline``'s runs beside them.
-
-    The family, fixed in advance, is every comparison the table will hold: candidate × environment × {AUC, R@T}.
-    A comparison without its seeds yet counts in Holm's correction with p = 1 and gets no verdict. A candidate
-    is *not inferior* where Welch's one-sided bound (at the Bonferroni level α/m over the same family) puts its
-    mean above (1 − MARGIN) of PPOSGD's level (``not_inferior``).
-    """
-    chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
-    compared, tests, adjusted, family = _compare_fixed_family(settings, chosen, PPOSGD, budget)
-    results = {}
-    for (env, variant, measure, mine, theirs), test, p_value in zip(compared, tests, adjusted):
-        low, ok = not_inferior(mine, theirs, MARGIN, ALPHA / family)
-        results[(env, measure, variant)] = (test, p_value, low, verdict(test[0], p_value, ok))
-    header = "| env | setting | seeds | AUC mean [95% CI] | " + " | ".join(f"R@{_k(c)}" for c in FINAL_CHECKPOINTS)
-    lines = [
-        header + " | ΔAUC vs PPOSGD [95% CI], Holm p, NI bound | ΔR@1M vs PPOSGD [95% CI], Holm p, NI bound |",
-        "|---|---|---|---|" + "---|" * len(FINAL_CHECKPOINTS) + "---|---|",
-    ]
-    shown: dict[str, list[Runs]] = {}
-    for env in ENVS:
-        rows = [settings.get((*PPOSGD, env)), settings.get((*shown_baseline, env))]
-        rows += [settings.get(("ppokfac", variant, env)) for variant in chosen]
-        present = [r for r in rows if r is not None]
-        if len(present) < 3 or rows[0] is None:
-            continue
-        shown[env] = present
-        for runs in present:
-            auc = per_seed(runs, budget, "auc")
-            low, high = mean_ci(auc)
-            cells = [env, label(runs), str(runs.n), f"{fmt(auc.mean())} [{fmt(low)}, {fmt(high)}]"]
-            cells += [fmt(at(runs, c).mean()) for c in FINAL_CHECKPOINTS]
-            for measure in ("auc", "end"):
-                found = results.get((env, measure, runs.variant)) if runs.algo == "ppokfac" else None
-                if found is None:
-                    waiting = runs.algo == "ppokfac" and runs.variant in chosen
-                    cells.append(f"*(needs {FINAL_SEEDS} seeds of both)*" if waiting else "")
-                    continue
-                (d, lo, hi, _), p_value, ni_low, word = found
-                cells.append(f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {p_value:.2f}, {fmt(ni_low)}: **{word}**")
-            lines.append("| " + " | ".join(cells) + " |")
-    return lines + [""], shown
-
-
-def against_defaults_rows(
-    settings: dict[tuple[str, str, str], Runs],
-    candidates: set[tuple[str, str]],
-    budget: int,
-    defaults: tuple[tuple[str, str], str] = (DEFAULTS, "0.2.0 defaults"),
-) -> list[str]:
-    """PPOKFAC's candidates against ``defaults`` (their key and their name) at ``budget`` steps: what changing the
-    defaults changed.
-
-    Welch's test on the AUC and on R@T, Holm's correction over a family fixed in advance (candidate × environment
-    × the two measures; one still short of its seeds counts with p = 1).
-    """
-    chosen = sorted(variant for algo, variant in candidates if algo == "ppokfac")
-    compared, tests, adjusted, _ = _compare_fixed_family(settings, chosen, defaults[0], budget)
-    cells: dict[tuple[str, str], list[str]] = {}
-    for (env, variant, _, _, _), (d, lo, hi, _), p_value in zip(compared, tests, adjusted):
-        word = ("ahead" if d > 0 else "behind") if p_value < ALPHA else "not separated"
-        cells.setdefault((env, variant), []).append(f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}], {p_value:.2f}: {word}")
-    name = defaults[1]
-    lines = [
-        f"| env | setting | ΔAUC vs {name} [95% CI], Holm p | ΔR@{_k(budget)} vs {name} [95% CI], Holm p |",
-        "|---|---|---|---|",
-    ]
-    for (env, variant), row in cells.items():
-        lines.append(f"| {env} | {variant} | " + " | ".join(row) + " |")
-    return lines + [""] if cells else [f"*(the {name} and a candidate have {FINAL_SEEDS} seeds nowhere yet)*", ""]
-
-
-def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int) -> list[str]:
-    """ACKTR's defaults and candidates at ``budget`` steps beside the TD3 paper's ACKTR figures."""
-    variants = ["default", *sorted(variant for algo, variant in candidates if algo == "acktr")]
-    lines = [
-        f"| env | setting | seeds | AUC mean | R@{_k(budget)} mean [95% CI] | max average return | max average evaluation "
-        "return | published (TD3 paper) |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for env, published in PUBLISHED_ACKTR.items():
-        for variant in variants:
-            runs = settings.get(("acktr", variant, env))
-            if runs is None:
-                continue
-            end = at(runs, budget)
-            low, high = mean_ci(end)
-            name = "ACKTR 0.2.0 defaults" if variant == "default" else f"ACKTR {variant}"
-            cells = [env, name, str(runs.n), fmt(per_seed(runs, budget, "auc").mean())]
-            evaluated = max_average_evaluation(runs, budget)
-            cells += [f"{fmt(end.mean())} [{fmt(low)}, {fmt(high)}]", fmt(max_average(runs, budget))]
-            cells += ["—" if evaluated is None else f"{fmt(evaluated[0])} ({evaluated[1]} seeds)", f"{published:g}"]
-            lines.append("| " + " | ".join(cells) + " |")
-    return lines + [""] + [line for rule in ACKTR_RULES for line in acktr_rule(settings, budget, rule)]
-
-
-def _ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
-    """The environments where the first setting's mean AUC is above the second's, the measure both rules between two
-    settings count.
-
-    :param pairs: per environment, (the setting, the one it is set against)
-    :param budget: the AUC's horizon
-    """
-    return [
-        env
-        for env, (mine, base) in pairs.items()
-        if per_seed(mine, budget, "auc").mean() > per_seed(base, budget, "auc").mean()
-    ]
-
-
-def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> list[str]:
-    """One of ACKTR's rules between two settings (``AcktrRule``), read on the seeds it was written for."""
-    # later seeds of a setting (final_acktr_evaluated's) leave it as it was
-    runs = {
-        (v, env): None if found is None else found.only(ACKTR_RULE_SEEDS)
-        for v in (rule.incumbent, rule.challenger)
-        for env in PUBLISHED_ACKTR
-        for found in [settings.get(("acktr", v, env))]
-    }
-    if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
-        return [
-            f"*(the rule between `{rule.incumbent}` and `{rule.challenger}` waits for {MIN_SEEDS} seeds of each on every"
-            " environment)*",
-            "",
-        ]
-    ahead = _ahead_on({env: (runs[(rule.challenger, env)], runs[(rule.incumbent, env)]) for env in PUBLISHED_ACKTR}, budget)
-    chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else rule.incumbent
-    return [
-        f"Between ACKTR's {rule.between} the rule (written down before {rule.before}) takes the one",
-        f"whose mean AUC is higher on more of the three environments: {rule.challenger_name} is ahead on",
-        f"{len(ahead)} of 3 ({', '.join(ahead) or 'none'}), so the rule takes **`{chosen}`**.",
-        "",
-    ]
-
-
 def final_section(
     settings: dict[tuple[str, str, str], Runs], candidates: set[tuple[str, str]], budget: int, figures: Path
 ) -> list[str]:
     lines = [
-        f"## The second stage: {_k(budget)} steps × {FINAL_SEEDS} seeds against PPOSGD",
+        f"## The second stage: {ksteps(budget)} steps × {FINAL_SEEDS} seeds against PPOSGD",
         "",
         "Two candidates, against PPOSGD's and the 0.2.0 defaults' "
-        f"{_k(budget)}-step runs of {{doc}}`results` (`benchmarks/sweeps/ablation.yml`, groups `final_*`):",
+        f"{ksteps(budget)}-step runs of {{doc}}`results` (`benchmarks/sweeps/ablation.yml`, groups `final_*`):",
         "",
         "- `kfac_critic_5+delta_0.01+log_std_damping`: the screen's candidate whose `train()` stays within 0.15 of",
         "  PPOSGD's (5 K-FAC steps for the critic per batch instead of the reference's 25, which cost 0.3–0.5 of",
@@ -644,7 +130,7 @@ def final_section(
         for env, rows in shown.items():
             name = f"final_{env.split('-')[0].lower()}.png"
             plot(env, rows, budget, figures / name)
-            lines += [f"![{env}, {_k(budget)} steps](ablation/{name})", ""]
+            lines += [f"![{env}, {ksteps(budget)} steps](ablation/{name})", ""]
     lines += [
         "### Against the 0.2.0 defaults",
         "",
@@ -670,12 +156,6 @@ def final_section(
     return lines + acktr_rows(settings, candidates, budget)
 
 
-def round_variants(sweep_file: Path, round_: Round) -> set[str]:
-    """The changes of one round."""
-    groups = yaml.safe_load(sweep_file.read_text())["groups"]
-    return set(groups.get(round_.group, {}).get("variants", {}))
-
-
 def _filled(line: str, facts: dict[str, str]) -> str:
     for name, value in facts.items():
         line = line.replace("{" + name + "}", value)
@@ -687,9 +167,9 @@ def round_section(
 ) -> list[str]:
     """One round: each change against the round's baseline at ``budget`` steps, and the rule's outcome."""
     lines = [
-        f"## The {round_.ordinal} round: {round_.title}, {_k(budget)} steps × 3 seeds",
+        f"## The {round_.ordinal} round: {round_.title}, {ksteps(budget)} steps × 3 seeds",
         "",
-        *(_filled(line, {"budget": _k(budget), **round_.facts(settings)}) for line in round_.intro),
+        *(_filled(line, {"budget": ksteps(budget), **round_.facts(settings)}) for line in round_.intro),
         "",
     ]
     # the round's changes on its own seeds; the baseline (runs of an earlier stage) on every seed it has
@@ -742,10 +222,11 @@ def stage_section(
     own), against 0.4.0's defaults, and the rule between the two."""
     chosen = sorted(variants)
     ordinal = stage.after.ordinal
+    steps = ksteps(budget)
     lines = [
-        f"## The {ordinal} round at {_k(budget)} steps × {FINAL_SEEDS} seeds",
+        f"## The {ordinal} round at {steps} steps × {FINAL_SEEDS} seeds",
         "",
-        f"The {ordinal} round's choice ({', '.join(f'`{v}`' for v in chosen)}), {_k(budget)} steps × {FINAL_SEEDS} seeds on",
+        f"The {ordinal} round's choice ({', '.join(f'`{v}`' for v in chosen)}), {steps} steps × {FINAL_SEEDS} seeds on",
         f"each environment (`benchmarks/sweeps/ablation.yml`, group `{stage.group}`), against PPOSGD's and 0.4.0's",
         "defaults' runs of the second stage. Against PPOSGD, the second stage's verdicts, with Holm's correction over",
         "this stage's own comparisons (candidate × 3 environments × 2 measures). **The rule** (fixed before this",
@@ -762,7 +243,7 @@ def stage_section(
     for env, rows in shown.items():
         name = f"{stage.figures}_{env.split('-')[0].lower()}.png"
         plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
-        lines += [f"![{env}, the {ordinal} round at {_k(budget)} steps](ablation/{name})", ""]
+        lines += [f"![{env}, the {ordinal} round at {ksteps(budget)} steps](ablation/{name})", ""]
     lines += [
         "### Against 0.4.0's defaults",
         "",
@@ -776,7 +257,7 @@ def stage_section(
         if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
-        ahead = _ahead_on(runs, budget)
+        ahead = ahead_on(runs, budget)
         chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
         lines += [
             f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"

@@ -4,6 +4,7 @@ test and Holm's correction (judging.py), the screen's and the rounds' rules."""
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 from collections.abc import Iterable
 from pathlib import Path
@@ -16,6 +17,9 @@ from scipy import stats
 from tests.test_benchmarks import _module
 
 ablation = _module("ablation")
+# the page's own imports: the same module objects, so that its rounds are the tests' rounds
+rounds = importlib.import_module("ablation_rounds")
+tables = importlib.import_module("ablation_tables")
 curves = _module("curves")
 judging = _module("judging")
 
@@ -34,7 +38,7 @@ def write_run(results: Path, algo: str, variant: str, env: str, seed: int, n_tim
 
 def write_levels(results: Path, seeds: Iterable[int], levels: dict[tuple[str, str], float]) -> None:
     """1M-step runs of each (algorithm, variant) on every environment of the ablation, at ``level + seed``."""
-    for env in ablation.ENVS:
+    for env in rounds.ENVS:
         for seed in seeds:
             for (algo, variant), level in levels.items():
                 write_run(results, algo, variant, env, seed, 1_000_000, level + seed)
@@ -70,7 +74,7 @@ def test_welch_is_scipy_s_unequal_variance_test():
 def test_the_page_ranks_variants_by_the_gap_they_close(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    for env in ablation.ENVS:
+    for env in rounds.ENVS:
         for seed in range(3):
             jitter = seed - 1
             write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)  # 1000 at 500k
@@ -82,7 +86,7 @@ def test_the_page_ranks_variants_by_the_gap_they_close(tmp_path):
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text("groups:\n  g:\n    variants:\n      halfway: {}\n      worse: {}\n      unfinished: {}\n")
     out = tmp_path / "ablation.md"
-    ablation.write_page(ablation.load(results, 500_000), 500_000, out, ablation.ablation_variants(sweep_file))
+    ablation.write_page(ablation.load(results, 500_000), 500_000, out, rounds.ablation_variants(sweep_file))
     page = out.read_text()
     assert "other_sweep" not in page
     ranking = page[page.index("## The screen's ranking") :]
@@ -125,11 +129,11 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
         "  final_acktr:\n    algos: [acktr]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
     )
-    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate"), ("acktr", "candidate")}
-    assert ablation.ablation_variants(sweep_file) == set()  # the second stage is not in the screen's family
+    assert rounds.final_settings(sweep_file) == {("ppokfac", "candidate"), ("acktr", "candidate")}
+    assert rounds.ablation_variants(sweep_file) == set()  # the second stage is not in the screen's family
     out = tmp_path / "ablation.md"
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
+    ablation.write_page(settings, 500_000, out, set(), settings, rounds.final_settings(sweep_file))
     stage = out.read_text().split("## The second stage")[1]
     table = stage.split("### Against")[0]
     rows = {line.split(" | ")[0][2:]: line for line in table.splitlines() if "| candidate |" in line}
@@ -149,7 +153,7 @@ def test_the_second_stage_judges_each_environment_against_pposgd(tmp_path):
         for suffix in (".json", ".csv"):
             (results / f"ppokfac__Reacher-v5__candidate__1000k__s{seed}{suffix}").unlink()
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, ablation.final_settings(sweep_file))
+    ablation.write_page(settings, 500_000, out, set(), settings, rounds.final_settings(sweep_file))
     stage = out.read_text().split("## The second stage")[1]
     table = stage.split("### Against")[0]
     rows = {line.split(" | ")[0][2:]: line for line in table.splitlines() if "| candidate |" in line}
@@ -170,8 +174,8 @@ def test_a_seed_without_a_run_of_the_budget_s_length_counts_with_a_longer_one(tm
 def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its_rule(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    baseline = ablation.DEFAULTS_0_4[1]
-    for env in ablation.ENVS:
+    baseline = rounds.DEFAULTS_0_4[1]
+    for env in rounds.ENVS:
         for seed in range(3):
             jitter = seed - 1
             write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)  # AUC 510 at 500k
@@ -181,13 +185,13 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  screen:\n    n_timesteps: 500000\n    variants:\n      screened: {}\n"
-        f"  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
+        f"  {rounds.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      better: {{}}\n"
         "      worse: {}\n"
-        f"  {ablation.FOURTH_ROUND.group}:\n    n_timesteps: 500000\n    variants:\n      later: {{}}\n"
+        f"  {rounds.FOURTH_ROUND.group}:\n    n_timesteps: 500000\n    variants:\n      later: {{}}\n"
     )
-    assert ablation.ablation_variants(sweep_file) == {"screened"}  # each round is a family of its own
-    assert ablation.round_variants(sweep_file, ablation.FOURTH_ROUND) == {"later"}
-    assert ablation.round_variants(sweep_file, ablation.THIRD_ROUND) == {"better", "worse"}
+    assert rounds.ablation_variants(sweep_file) == {"screened"}  # each round is a family of its own
+    assert rounds.round_variants(sweep_file, rounds.FOURTH_ROUND) == {"later"}
+    assert rounds.round_variants(sweep_file, rounds.THIRD_ROUND) == {"better", "worse"}
     out = tmp_path / "ablation.md"
     # a later stage's seed of a change (a 1M-step run) stays out of the round's tests
     write_run(results, "ppokfac", "worse", "Hopper-v5", 3, 1_000_000, 99_999)
@@ -197,7 +201,7 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
         500_000,
         out,
         set(),
-        rounds=[(ablation.THIRD_ROUND, ablation.round_variants(sweep_file, ablation.THIRD_ROUND))],
+        rounds=[(rounds.THIRD_ROUND, rounds.round_variants(sweep_file, rounds.THIRD_ROUND))],
     )
     third = out.read_text().split("## The third round", 1)[1]
     # each change against 0.4.0's defaults, Holm's correction over the round's two changes
@@ -216,21 +220,21 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     for suffix in (".json", ".csv"):
         (results / f"ppokfac__Hopper-v5__worse__500k__s0{suffix}").unlink()
     settings = ablation.load(results, 500_000)
-    ablation.write_page(settings, 500_000, out, set(), rounds=[(ablation.THIRD_ROUND, {"better", "worse"})])
+    ablation.write_page(settings, 500_000, out, set(), rounds=[(rounds.THIRD_ROUND, {"better", "worse"})])
     third = out.read_text().split("## The third round", 1)[1]
     assert "*(waiting for 3 seeds on every environment: worse)*" in third
     row = next(line for line in third.split("### Hopper-v5")[1].splitlines() if line.startswith("| better |"))
     assert f"], {judging.holm([p_values[0], 1.0])[0]:.2f} |" in row
     write_run(results, "ppokfac", "worse", "Hopper-v5", 0, 500_000, 250 - 1)
     # nothing ahead: none goes on
-    for env in ablation.ENVS:
+    for env in rounds.ENVS:
         for seed in range(3):
             for suffix in (".json", ".csv"):
                 (results / f"ppokfac__{env}__better__500k__s{seed}{suffix}").unlink()
     sweep_file.write_text(
-        f"groups:\n  {ablation.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      worse: {{}}\n"
+        f"groups:\n  {rounds.THIRD_ROUND_GROUP}:\n    n_timesteps: 500000\n    variants:\n      worse: {{}}\n"
     )
-    ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), rounds=[(ablation.THIRD_ROUND, {"worse"})])
+    ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), rounds=[(rounds.THIRD_ROUND, {"worse"})])
     assert "no change goes on" in out.read_text()
 
 
@@ -238,7 +242,7 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
 def test_an_acktr_rule_takes_the_challenger_where_its_mean_auc_is_higher_on_more_environments(tmp_path, rule):
     results = tmp_path / "runs"
     results.mkdir()
-    chosen = ablation.ACKTR_LOG_STD if rule == "log_std" else ablation.ACKTR_DAMPING
+    chosen = rounds.ACKTR_LOG_STD if rule == "log_std" else rounds.ACKTR_DAMPING
     incumbent, challenger = chosen.incumbent, chosen.challenger
     levels = {"Hopper-v5": (2000, 2500), "Reacher-v5": (-8.0, -5.0), "InvertedDoublePendulum-v5": (9000, 1000)}
     for env, (with_incumbent, with_challenger) in levels.items():
@@ -247,25 +251,25 @@ def test_an_acktr_rule_takes_the_challenger_where_its_mean_auc_is_higher_on_more
             if not (env == "Hopper-v5" and seed == 2):
                 write_run(results, "acktr", challenger, env, seed, 1_000_000, with_challenger + seed)
     settings = ablation.load(results, 1_000_000)
-    assert "waits for 3 seeds" in "\n".join(ablation.acktr_rule(settings, 1_000_000, chosen))
+    assert "waits for 3 seeds" in "\n".join(tables.acktr_rule(settings, 1_000_000, chosen))
     write_run(results, "acktr", challenger, "Hopper-v5", 2, 1_000_000, 2502)
-    text = "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
+    text = "\n".join(tables.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
     assert f"ahead on\n2 of 3 (Hopper-v5, Reacher-v5), so the rule takes **`{challenger}`**" in text
     # later seeds of the challenger (an evaluated group's) leave the rule as it was
     for seed in range(3, 8):
         write_run(results, "acktr", challenger, "InvertedDoublePendulum-v5", seed, 1_000_000, 99_999)
-    assert "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen)) == text
+    assert "\n".join(tables.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen)) == text
     # behind on two of three: the incumbent stays
     for seed in range(3):
         write_run(results, "acktr", challenger, "Reacher-v5", seed, 1_000_000, -50.0)
-    text = "\n".join(ablation.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
+    text = "\n".join(tables.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, chosen))
     assert f"ahead on\n1 of 3 (Hopper-v5), so the rule takes **`{incumbent}`**" in text
 
 
 def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    baseline = ablation.DEFAULTS_0_4[1]
+    baseline = rounds.DEFAULTS_0_4[1]
     levels = {"Reacher-v5": 2100.0, "Hopper-v5": 1900.0, "HalfCheetah-v5": 2200.0}  # against 0.4.0's 2000
     for env, level in levels.items():
         for seed in range(5):
@@ -277,12 +281,12 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     sweep_file.write_text(
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n"
         f"      {baseline}: {{}}\n"
-        f"  {ablation.THIRD_ROUND_FINAL_GROUP}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n"
+        f"  {rounds.THIRD_ROUND_FINAL_GROUP}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n"
         "      choice: {}\n"
     )
     # the stage is a family of its own: not among the second stage's candidates
-    assert ablation.final_settings(sweep_file) == {("ppokfac", baseline)}
-    assert ablation.stage_variants(sweep_file, ablation.THIRD_STAGE) == {"choice"}
+    assert rounds.final_settings(sweep_file) == {("ppokfac", baseline)}
+    assert rounds.stage_variants(sweep_file, rounds.THIRD_STAGE) == {"choice"}
     out = tmp_path / "ablation.md"
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(
@@ -291,8 +295,8 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
         out,
         set(),
         settings,
-        ablation.final_settings(sweep_file),
-        stages=[(ablation.THIRD_STAGE, {"choice"})],
+        rounds.final_settings(sweep_file),
+        stages=[(rounds.THIRD_STAGE, {"choice"})],
     )
     stage = out.read_text().split("## The third round at 1M steps")[1]
     table = stage.split("### Against")[0]
@@ -312,14 +316,14 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     for seed in range(5):
         write_run(results, "ppokfac", "choice", "Reacher-v5", seed, 1_000_000, 1900 + (seed - 2) * 5.0)
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(ablation.THIRD_STAGE, {"choice"})])
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(rounds.THIRD_STAGE, {"choice"})])
     outcome = out.read_text().split("### The rule's outcome")[1]
     assert f"on 1 of 3 environments (HalfCheetah-v5): by the rule, PPOKFAC's default is **`{baseline}`**" in outcome
     # a seed short: no outcome
     for suffix in (".json", ".csv"):
         (results / f"ppokfac__Hopper-v5__choice__1000k__s4{suffix}").unlink()
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(ablation.THIRD_STAGE, {"choice"})])
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(rounds.THIRD_STAGE, {"choice"})])
     assert "*(`choice`: waiting for 5 seeds on every environment)*" in out.read_text()
 
 
@@ -340,7 +344,7 @@ def test_the_acktr_table_reads_the_td3_paper_s_measure_on_the_evaluated_seeds(tm
     # mean over the 3 evaluated seeds: 1000 at 500k, 333 at 1M, and 2000 at 1.5M, past a budget of 1M
     assert curves.max_average_evaluation(runs, 1_000_000) == (pytest.approx(1000.0), 3)
     assert curves.max_average_evaluation(runs, 1_500_000) == (pytest.approx(2000.0), 3)
-    lines = ablation.acktr_rows(ablation.load(results, 1_000_000), {("acktr", "candidate")}, 1_000_000)
+    lines = tables.acktr_rows(ablation.load(results, 1_000_000), {("acktr", "candidate")}, 1_000_000)
     row = next(line for line in lines if "| ACKTR candidate |" in line)
     assert row.startswith("| Hopper-v5 | ACKTR candidate | 4 |") and row.endswith("| 2000 | 1000 (3 seeds) | 2428 |")
     # no seed evaluated: no such measure
@@ -375,14 +379,14 @@ def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_st
     results = tmp_path / "runs"
     results.mkdir()
     # AUC over 1M: 0.4.0's defaults 505, annealed 1010 (+505)
-    write_levels(results, range(3), {("pposgd", "default"): 2000, ablation.DEFAULTS_0_4: 1000, ("ppokfac", "annealed"): 2000})
+    write_levels(results, range(3), {("pposgd", "default"): 2000, rounds.DEFAULTS_0_4: 1000, ("ppokfac", "annealed"): 2000})
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
-        f"  {ablation.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n"
+        f"  {rounds.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n"
         "    variants:\n      annealed: {}\n"
     )
-    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate")}
+    assert rounds.final_settings(sweep_file) == {("ppokfac", "candidate")}
     out = tmp_path / "ablation.md"
     ablation.write_page(
         ablation.load(results, 500_000),
@@ -390,7 +394,7 @@ def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_st
         out,
         set(),
         final=ablation.load(results, 1_000_000),
-        rounds=[(ablation.FIFTH_ROUND, ablation.round_variants(sweep_file, ablation.FIFTH_ROUND))],
+        rounds=[(rounds.FIFTH_ROUND, rounds.round_variants(sweep_file, rounds.FIFTH_ROUND))],
     )
     fifth = out.read_text().split("## The fifth round", 1)[1]
     assert "1M steps × 3 seeds" in fifth.splitlines()[0]
@@ -421,7 +425,7 @@ def test_the_std_s_share_of_the_kl_sums_a_run_s_first_updates(tmp_path):
 
 
 def test_the_sixth_round_quotes_the_kl_split_diagnosis_s_runs(monkeypatch):
-    groups = yaml.safe_load((ablation.ROOT / "benchmarks" / "sweeps" / "diagnose_kl_split.yml").read_text())["groups"]
+    groups = yaml.safe_load((rounds.ROOT / "benchmarks" / "sweeps" / "diagnose_kl_split.yml").read_text())["groups"]
     names = {
         f"{algo}__{env}__{variant}__{group['n_timesteps'] // 1000}k__s{seed}"
         for group in groups.values()
@@ -431,35 +435,35 @@ def test_the_sixth_round_quotes_the_kl_split_diagnosis_s_runs(monkeypatch):
         for seed in group["seeds"]
     }
     read: list[str] = []
-    monkeypatch.setattr(ablation, "std_share", lambda path, updates: read.append(path.stem) or "x")
-    ablation.SIXTH_ROUND.facts({})
+    monkeypatch.setattr(rounds, "std_share", lambda path, updates: read.append(path.stem) or "x")
+    rounds.SIXTH_ROUND.facts({})
     assert sorted(read) == sorted(names)
 
 
 @pytest.mark.parametrize(
     ("stage", "next_heading"),
-    [(ablation.FOURTH_STAGE, "## The fifth round:"), (ablation.SIXTH_STAGE, "## How to replicate")],
+    [(rounds.FOURTH_STAGE, "## The fifth round:"), (rounds.SIXTH_STAGE, "## How to replicate")],
     ids=["fourth", "sixth"],
 )
 def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    levels = {("pposgd", "default"): 2000, ablation.DEFAULTS_0_4: 1000, ("ppokfac", "chosen"): 1500}
+    levels = {("pposgd", "default"): 2000, rounds.DEFAULTS_0_4: 1000, ("ppokfac", "chosen"): 1500}
     write_levels(results, range(5), levels)
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  final:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      candidate: {}\n"
         f"  {stage.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      chosen: {{}}\n"
         f"  {stage.after.group}:\n    algos: [ppokfac]\n    n_timesteps: 500000\n    variants:\n      chosen: {{}}\n"
-        f"  {ablation.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      lin: {{}}\n"
+        f"  {rounds.FIFTH_ROUND.group}:\n    algos: [ppokfac]\n    n_timesteps: 1000000\n    variants:\n      lin: {{}}\n"
     )
-    assert ablation.final_settings(sweep_file) == {("ppokfac", "candidate")}
-    assert ablation.stage_variants(sweep_file, stage) == {"chosen"}
+    assert rounds.final_settings(sweep_file) == {("ppokfac", "candidate")}
+    assert rounds.stage_variants(sweep_file, stage) == {"chosen"}
     out = tmp_path / "ablation.md"
-    rounds = [(r, ablation.round_variants(sweep_file, r)) for r in ablation.ROUNDS if r in (stage.after, ablation.FIFTH_ROUND)]
-    stages = [(s, ablation.stage_variants(sweep_file, s)) for s in ablation.STAGES]
+    shown = [(r, rounds.round_variants(sweep_file, r)) for r in rounds.ROUNDS if r in (stage.after, rounds.FIFTH_ROUND)]
+    stages = [(s, rounds.stage_variants(sweep_file, s)) for s in rounds.STAGES]
     settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), rounds, stages)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), shown, stages)
     page = out.read_text()
     # between its round and the next section, with the group it ran in and figures of its own
     ordinal = stage.after.ordinal

@@ -1,0 +1,310 @@
+"""The ablation's questions (docs/ablation.md): which runs answer each, and each round's rule and reasons.
+
+Each round after the screen changes its baseline by a few settings and is a family of tests of its own; a round's
+choice then runs at 1M steps × 5 seeds (its stage); ACKTR's defaults are chosen between two settings at a time.
+What each round asks, why, and by which rule it decides is written here, fixed before the round's runs; the
+tables that apply the rules are in ablation_tables.py, the page in ablation.py.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from curves import Runs, at, kl_quartiles, std_share
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results" / "runs"
+DIAGNOSTICS = ROOT / "benchmarks" / "results" / "diagnostics"
+SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
+DOCS = ROOT / "docs"
+ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
+MIN_SEEDS = 3
+DEFAULTS = ("ppokfac", "default")
+PPOSGD = ("pposgd", "default")
+FINAL_BUDGET = 1_000_000
+FINAL_SEEDS = 5
+FINAL_CHECKPOINTS = (250_000, 500_000, 1_000_000)
+# non-inferiority margin of the second stage, fixed before its runs: 10% of PPOSGD's mean (its absolute value)
+MARGIN = 0.10
+# the TD3 paper's Table 1 (Fujimoto et al. 2018): ACKTR's maximum average return over 1M steps, openai/baselines'
+# code on the v1 environments
+PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePendulum-v5": 9082.0}
+# the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
+THIRD_ROUND_GROUP = "screen_over_0_4"
+DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
+# the third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults, a family of its own
+THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
+# the third round's choice, the fourth round's baseline
+DELTA_0_02 = ("ppokfac", "kfac_critic_5+delta_0.02")
+ACKTR_RULE_SEEDS = frozenset({0, 1, 2})
+
+
+@dataclass(frozen=True)
+class AcktrRule:
+    """A rule between two of ACKTR's settings at 1M steps, fixed before the challenger's runs: ACKTR's default becomes
+    the challenger if its mean AUC is higher than the incumbent's on more of the three environments.
+
+    :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise
+    :param challenger: the variant tested against it
+    :param between: what the two settings are, after "Between ACKTR's"
+    :param before: whose runs the rule was written down before, after "written down before"
+    :param challenger_name: the challenger, as the sentence that counts its environments names it
+    """
+
+    incumbent: str
+    challenger: str
+    between: str
+    before: str
+    challenger_name: str
+
+
+# ACKTR's log_std stepped by its damping (its 0.3.0-0.4.0 default) and by its exact block
+ACKTR_LOG_STD = AcktrRule(
+    "kfac_critic_5+delta_0.01+log_std_damping",
+    "kfac_critic_5+delta_0.01",
+    "two `log_std` settings",
+    "the exact block's runs",
+    "`log_std` by its exact block",
+)
+# the actor's damping 0.01 (ACKTR's default) against 1.0 (PPOKFAC's sixth round's choice)
+ACKTR_DAMPING = AcktrRule(
+    "kfac_critic_5+delta_0.01",
+    "kfac_critic_5+delta_0.01+damping_1",
+    "damping 0.01 and 1.0",
+    "the damping 1.0 runs",
+    "damping 1.0",
+)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_DAMPING)
+
+
+@dataclass(frozen=True)
+class Round:
+    """A round of changes over a baseline at the screen's budget: a family of tests of its own, and its rule.
+
+    :param group: the sweep group that holds the round's changes
+    :param ordinal: "third", "fourth", ...: its headings and the names of its figures
+    :param baseline: (algorithm, variant) of the runs the changes are tested against
+    :param baseline_name: the baseline's name in the table's header
+    :param title: what the round changes, in its heading
+    :param intro: the paragraph that says why these changes, fixed with the round
+    :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
+    :param facts: the figures the intro quotes, read from the runs: ``{name}`` in the intro becomes ``facts(runs)[name]``
+    :param budget: the steps its runs are read up to; None: the screen's
+    """
+
+    group: str
+    ordinal: str
+    baseline: tuple[str, str]
+    baseline_name: str
+    title: str
+    intro: tuple[str, ...]
+    seeds: frozenset[int] = frozenset({0, 1, 2})
+    facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]] = lambda settings: {}
+    budget: int | None = None
+
+
+THIRD_ROUND = Round(
+    THIRD_ROUND_GROUP,
+    "third",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "changes over 0.4.0's defaults",
+    (
+        "0.4.0's defaults (`kfac_critic_5+delta_0.01`, the second stage's choice) start slowly on Reacher (R@250k",
+        "−10.4 against PPOSGD's −5.3; its return is mostly the control cost, and the policy's std falls more slowly",
+        "than under PPOSGD) and trail PPOSGD on Hopper (R@250k 1506 against 1892). Each update's KL is held near δ",
+        "(the trust region's ν is 1 in 99% of updates), about 0.01, where PPOSGD's runs at 0.012–0.026 up to",
+        "250k steps on Reacher. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_over_0_4`): δ 0.02",
+        "with the trust region `kl_clip` scaled with it, and 4 epochs instead of 2 at δ 0.01.",
+        "",
+        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), as the",
+        "screen tests against the 0.2.0 defaults: Welch's interval, Holm's correction over this round's variants",
+        "per environment and measure, a family of its own. **The rule** (fixed before the round's runs): the",
+        "change with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step,",
+        "5-seed stage against PPOSGD, if that mean is above 0; otherwise none does.",
+    ),
+)
+
+
+def _reacher_kl(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """The quartiles of the KL per update between 200k and 500k steps on Reacher that motivated δ 0.04: PPOSGD's and
+    δ 0.02's."""
+
+    def quartiles(setting: tuple[str, str]) -> str:
+        runs = settings.get((*setting, "Reacher-v5"))
+        found = None if runs is None else kl_quartiles(runs, 200_000, 500_000)
+        if runs is None or found is None:
+            return "(no runs)"
+        return "/".join(f"{q:.3f}" for q in found) + f" ({runs.n} seeds)"
+
+    return {"pposgd_kl": quartiles(PPOSGD), "baseline_kl": quartiles(DELTA_0_02)}
+
+
+FOURTH_ROUND = Round(
+    "screen_over_delta_0_02",
+    "fourth",
+    DELTA_0_02,
+    "δ 0.02",
+    "changes over the third round's choice",
+    (
+        "Two changes over the third round's choice (`kfac_critic_5+delta_0.02`; `benchmarks/sweeps/ablation.yml`, group",
+        "`screen_over_delta_0_02`):",
+        "",
+        "- `kfac_critic_5+delta_0.02+weight_decay_damping`: the policy's weight decay (3e-4) in the damping only,",
+        "  as the reference's K-FAC (old_acktr_cont's `kfac.py`) has it, with no L2 term in the gradient. With the L2",
+        "  term the weights are pulled to 0 by about η·wd/λ per step along the flattest directions of the Fisher.",
+        "- `kfac_critic_5+delta_0.04`: δ 0.04 with `kl_clip` 0.04. From δ 0.01 to 0.02 Reacher's AUC at 500k rose",
+        "  from −18.7 to −14.3, and between 200k and 500k steps on Reacher PPOSGD's KL per update has the quartiles",
+        "  {pposgd_kl} where δ 0.02 holds it at {baseline_kl}.",
+        "",
+        "Each is tested against δ 0.02's runs at {budget} (every seed they have), as the third round tests against",
+        "0.4.0's defaults, a family of its own. **The rule** (fixed before the round's runs): the change with the",
+        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to a 1M-step, 5-seed stage, if",
+        "that mean is above 0; otherwise none does.",
+    ),
+    facts=_reacher_kl,
+)
+
+
+def _hopper_early_and_late(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Hopper's mean returns at 250k and at 1M steps of δ 0.02 against 0.4.0's δ 0.01, which motivated annealing δ."""
+    found = [settings.get((*setting, "Hopper-v5")) for setting in (DELTA_0_02, DEFAULTS_0_4)]
+    runs = [r for r in found if r is not None]
+    if len(runs) < len(found):
+        return {"early": "(no runs)", "late": "(no runs)", "seeds": "(no runs)"}
+    facts = {
+        name: " against ".join(f"{at(r, step).mean():.0f}" for r in runs)
+        for name, step in (("early", 250_000), ("late", FINAL_BUDGET))
+    }
+    return {**facts, "seeds": " and ".join(str(r.n) for r in runs)}
+
+
+FIFTH_ROUND = Round(
+    "screen_annealed_delta",
+    "fifth",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "the trust region annealed over the run",
+    (
+        "PPOSGD anneals its learning rate linearly to 0 over the run (`lin_3e-4`); PPOKFAC holds each update's KL",
+        "near a constant δ to the end. On Hopper δ 0.02 learns faster early than 0.4.0's δ 0.01 and ends lower",
+        "(means over {seeds} seeds: R@250k {early}, R@1M {late}). The changes (`benchmarks/sweeps/ablation.yml`, group",
+        "`screen_annealed_delta`): δ annealed linearly to 0 over the run (`KLAdaptiveLR`'s `delta: lin_…`), from",
+        "0.02 (on average 0.01, as 0.4.0's) and from 0.04 (on average 0.02), each with `kl_clip` at its start.",
+        "An annealed δ depends on the run's length, so this round runs at 1M steps, not at the screen's 500k.",
+        "",
+        "Each is tested against 0.4.0's defaults' 1M-step runs (every seed they have), a family of its own, as the",
+        "third round. **The rule** (fixed before the round's runs): the change with the largest mean over the three",
+        "environments of ΔAUC / |PPOSGD's AUC| goes on to seeds 3 and 4 (the 1M-step, 5-seed stage), if that mean",
+        "is above 0; otherwise none does.",
+    ),
+    facts=_hopper_early_and_late,
+    budget=FINAL_BUDGET,
+)
+
+
+def _damping_kl_split(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """The std's share of the KL over Reacher's first 40 updates in the KL-split diagnosis (one seed each)."""
+    return {
+        name: std_share(DIAGNOSTICS / f"{algo}__Reacher-v5__{variant}__100k__s0.csv", 40)
+        for name, (algo, variant) in {
+            "pposgd": PPOSGD,
+            "defaults": ("ppokfac", "default"),
+            "damping_0_1": ("ppokfac", "damping_0.1"),
+            "damping_1": ("ppokfac", "damping_1"),
+        }.items()
+    }
+
+
+SIXTH_ROUND = Round(
+    "screen_damping",
+    "sixth",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "the actor's damping",
+    (
+        "Reacher's return is the fingertip's distance plus the control cost Σ a² per step, actions clipped to",
+        "[−1, 1]: at the start (std 1) the control cost of exploration alone is about 52 per episode (E[min(a², 1)] =",
+        "0.52 per dimension, 2 dimensions, 50 steps) of the returns' −59, so the early curve depends on how fast the",
+        "std falls. How each update's KL divides between the mean and the std (the curves' `kl_std`;",
+        "`benchmarks/sweeps/diagnose_kl_split.yml`, one seed each, the std's share of the KL summed over the first",
+        "40 updates): PPOSGD {pposgd}, 0.4.0's defaults {defaults}. The round's hypothesis: K-FAC divides the",
+        "gradient by the Fisher's eigenvalues plus the damping, so the directions where the Fisher is flat, where a",
+        "2048-sample gradient is least certain, take large steps and spend KL that the std could use; a larger",
+        "damping bounds them. In the same diagnosis, with the actor's damping at 0.1 the std's share is",
+        "{damping_0_1}, at 1.0 {damping_1}. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_damping`):",
+        "the actor's K-FAC damping (0.01, the report's code's) at 0.1 (the critic's, and sb3-contrib TRPO's",
+        "conjugate-gradient damping) and at 1.0, over 0.4.0's defaults.",
+        "",
+        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
+        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
+        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
+        "above 0; otherwise none does.",
+    ),
+    facts=_damping_kl_split,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A round's choice at 1M steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its own),
+    against 0.4.0's defaults, and the rule between the two.
+
+    :param group: the sweep group that holds the stage's runs
+    :param after: the round whose choice it runs; the stage's section follows that round's
+    :param figures: the prefix of its figures' names
+    :param rule_as: the rule it follows, in "(fixed before this stage's runs, as ...)"
+    """
+
+    group: str
+    after: Round
+    figures: str
+    rule_as: str
+
+
+THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one between ACKTR's two `log_std` settings")
+FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
+SIXTH_STAGE = Stage("final_damping", SIXTH_ROUND, "damping", "the third round's 1M stage")
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE)
+
+
+def ablation_variants(sweep_file: Path) -> set[str]:
+    """The variants of the ablation's screen: the family of comparisons (runs of other sweeps, and the third
+    round's, which asks another question, stay out of it)."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return {
+        variant
+        for name, group in groups.items()
+        if int(group.get("n_timesteps", 0)) < FINAL_BUDGET and name not in {r.group for r in ROUNDS}
+        for variant in group.get("variants", {})
+    }
+
+
+def final_settings(sweep_file: Path) -> set[tuple[str, str]]:
+    """The (algorithm, variant) pairs of the ablation's second stage: its groups of 1M steps or more."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return {
+        (algo, variant)
+        for name, group in groups.items()
+        if int(group.get("n_timesteps", 0)) >= FINAL_BUDGET
+        and name not in {stage.group for stage in STAGES}
+        and name not in {r.group for r in ROUNDS}
+        for variant in group.get("variants", {})
+        for algo in group["algos"]
+    }
+
+
+def stage_variants(sweep_file: Path, stage: Stage) -> set[str]:
+    """The variants of one round's 1M-step stage."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return set(groups.get(stage.group, {}).get("variants", {}))
+
+
+def round_variants(sweep_file: Path, round_: Round) -> set[str]:
+    """The changes of one round."""
+    groups = yaml.safe_load(sweep_file.read_text())["groups"]
+    return set(groups.get(round_.group, {}).get("variants", {}))
