@@ -17,23 +17,15 @@ and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_e
 from __future__ import annotations
 
 import copy
-import difflib
 import inspect
 import io
-import json
 import math
-import os
 import pathlib
-import sys
-import types
 import warnings
-import zipfile
-from collections.abc import Callable, Iterable, Mapping
-from types import FrameType
+from collections.abc import Callable, Iterable
 from typing import Any, ClassVar
 
 import numpy as np
-import stable_baselines3
 import torch
 import torch.nn.functional as F
 from gymnasium import spaces
@@ -48,6 +40,7 @@ from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, expl
 from torch import Tensor
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR, VecNormalizeGuard, callbacks_first
+from sb3_kfac.common.checks import caller_level, check, check_learning_rate, finite, known_keys
 from sb3_kfac.common.critic import (
     CRITIC_FIT_DEFAULTS,
     CRITIC_FITS,
@@ -65,6 +58,19 @@ from sb3_kfac.common.distributed import (
     resolve,
 )
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
+from sb3_kfac.common.saving import (
+    LEGACY_ADAPTIVE_LR_SETTINGS,
+    LEGACY_KFAC_SETTINGS,
+    LOAD_OVERRIDES,
+    OWN_SETTINGS,
+    SETTINGS_SINCE_0_4,
+    apply_kfac_settings,
+    atomic_write,
+    check_zip,
+    same_rate,
+    saved_settings,
+    warn_changed,
+)
 from sb3_kfac.kfac import KFACOptimizer
 
 # the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), with
@@ -85,29 +91,11 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     weight_decay_mode="gradient",
 )
 
-# what a zip of sb3_kfac 0.2.0 ran with but did not save: its optimizer had no such setting, or its default
-LEGACY_KFAC_SETTINGS: dict[str, Any] = dict(dampening=0.0, free_curvature="exact", weight_decay_mode="gradient")
-LEGACY_ADAPTIVE_LR_SETTINGS: dict[str, Any] = dict(delta=0.002)
 
 # "auto": a critic fitted apart by its own K-FAC where it shares no parameter with the actor, else jointly (as
 # ACKTR's Atari code fits its shared trunk)
 ALGORITHM_CRITIC_FITS = ("auto", *CRITIC_FITS)
 
-# what KFACAlgorithm adds to SB3's PPO and A2C: left out of a zip for plain SB3 (save_sb3)
-_OWN_SETTINGS = (
-    "vf_fisher_coef",
-    "adaptive_lr",
-    "adaptive_lr_kwargs",
-    "kfac_kwargs",
-    "kl_after_update",
-    "skipped_updates",
-    "critic_fit",
-    "critic_learning_rate",
-    "n_critic_epochs",
-    "critic_batch_size",
-    "critic_kfac_kwargs",
-    "distributed",
-)
 
 # updates in a row whose every K-FAC step was skipped before training stops with an error instead of running on
 # unchanged (a NaN reward that poisoned the normalization, an eigendecomposition that always fails)
@@ -235,7 +223,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if not isinstance(distributed, (bool, Distributed)):
             resolve(algorithm, distributed)  # names the bad value
         self._init_critic(algorithm, critic_fit, critic_learning_rate, n_critic_epochs, critic_batch_size, critic_kfac_kwargs)
-        initial = _check_learning_rate(algorithm, learning_rate)
+        initial = check_learning_rate(algorithm, learning_rate)
         # rl-zoo3 wraps a float learning rate in ConstantSchedule: that is not a schedule to warn about
         if callable(learning_rate) and not isinstance(learning_rate, ConstantSchedule) and adaptive_lr:
             warnings.warn(
@@ -243,22 +231,22 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 "the initial learning rate that KLAdaptiveLR adapts. Pass adaptive_lr=False to follow the schedule.",
                 stacklevel=3,
             )
-        _check(algorithm, "max_grad_norm", max_grad_norm, max_grad_norm is None or max_grad_norm > 0, "None or > 0")
-        _check(
-            algorithm, "vf_fisher_coef", vf_fisher_coef, _finite(vf_fisher_coef) and vf_fisher_coef >= 0, "a finite float >= 0"
+        check(algorithm, "max_grad_norm", max_grad_norm, max_grad_norm is None or max_grad_norm > 0, "None or > 0")
+        check(
+            algorithm, "vf_fisher_coef", vf_fisher_coef, finite(vf_fisher_coef) and vf_fisher_coef >= 0, "a finite float >= 0"
         )
-        kfac_kwargs = _known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
+        kfac_kwargs = known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
         kfac_kwargs = {**self.kfac_defaults(), **kfac_kwargs}
         for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
             damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
             # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
             # other bad values are the optimizer's to name
             if damping == 0 and weight_decay == 0:
-                _check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
+                check(algorithm, f"{name} damping", damping, False, "> 0 (or weight_decay > 0) in the algorithms")
         allowed_adaptive = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
         adaptive_lr_kwargs = {
             **self.adaptive_lr_defaults(),
-            **_known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive),
+            **known_keys(algorithm, "adaptive_lr_kwargs", adaptive_lr_kwargs, allowed_adaptive),
         }
         adaptive = KLAdaptiveLR(**adaptive_lr_kwargs)  # validates the values and names the wrong one
         if adaptive_lr and not adaptive.min_lr <= initial <= adaptive.max_lr:
@@ -291,7 +279,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         critic_batch_size: int | None,
         critic_kfac_kwargs: dict[str, Any] | None,
     ) -> None:
-        _check(algorithm, "critic_fit", critic_fit, critic_fit in ALGORITHM_CRITIC_FITS, f"one of {ALGORITHM_CRITIC_FITS}")
+        check(algorithm, "critic_fit", critic_fit, critic_fit in ALGORITHM_CRITIC_FITS, f"one of {ALGORITHM_CRITIC_FITS}")
         if critic_fit == "joint":
             for name, value in [
                 ("critic_learning_rate", critic_learning_rate),
@@ -299,9 +287,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 ("critic_batch_size", critic_batch_size),
                 ("critic_kfac_kwargs", critic_kfac_kwargs),
             ]:
-                _check(algorithm, name, value, value is None, "None with critic_fit='joint' (set critic_fit='kfac' or 'adam')")
+                check(algorithm, name, value, value is None, "None with critic_fit='joint' (set critic_fit='kfac' or 'adam')")
         if critic_fit not in ("kfac", "auto"):
-            _check(
+            check(
                 algorithm,
                 "critic_kfac_kwargs",
                 critic_kfac_kwargs,
@@ -312,7 +300,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.critic_learning_rate = critic_learning_rate  # type: ignore[assignment]
         self.n_critic_epochs = n_critic_epochs  # type: ignore[assignment]
         self.critic_batch_size = critic_batch_size
-        kwargs = _known_keys(
+        kwargs = known_keys(
             algorithm, "critic_kfac_kwargs", critic_kfac_kwargs, CRITIC_KFAC_DEFAULTS, "`critic_learning_rate`"
         )
         self.critic_kfac_kwargs = {**CRITIC_KFAC_DEFAULTS, **kwargs}
@@ -332,11 +320,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             self.critic_batch_size = default_batch
         lr, epochs, batch = self.critic_learning_rate, self.n_critic_epochs, self.critic_batch_size
         ok_lr = isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0
-        _check(algorithm, "critic_learning_rate", lr, ok_lr, "a finite float > 0 (None: the fit's default)")
+        check(algorithm, "critic_learning_rate", lr, ok_lr, "a finite float > 0 (None: the fit's default)")
         ok_epochs = isinstance(epochs, int) and epochs >= 1
-        _check(algorithm, "n_critic_epochs", epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
+        check(algorithm, "n_critic_epochs", epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
         ok_batch = batch is None or (isinstance(batch, int) and batch >= 2)
-        _check(algorithm, "critic_batch_size", batch, ok_batch, "an int >= 2 (None: the fit's default)")
+        check(algorithm, "critic_batch_size", batch, ok_batch, "an int >= 2 (None: the fit's default)")
 
     def _setup_model(self) -> None:
         algorithm = type(self).__name__
@@ -349,8 +337,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 "MultiInputPolicy or a subclass)"
             )
         ent_coef, vf_coef = self.ent_coef, self.vf_coef  # type: ignore[attr-defined]
-        _check(algorithm, "ent_coef", ent_coef, _finite(ent_coef), "a finite float")
-        _check(algorithm, "vf_coef", vf_coef, _finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
+        check(algorithm, "ent_coef", ent_coef, finite(ent_coef), "a finite float")
+        check(algorithm, "vf_coef", vf_coef, finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
         self.distributed = resolve(algorithm, getattr(self, "distributed", False))
         self.seed = rank_seed(self.seed, self.distributed, self.n_envs)
         super()._setup_model()
@@ -372,7 +360,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                     f"{algorithm}: {', '.join(ignored)} is not used: the critic is fitted apart (critic_fit="
                     f"{self.critic_fit!r}), with its own loss and optimizer; they weigh the critic in the joint fit only "
                     "(critic_fit='joint')",
-                    stacklevel=_caller_level(),
+                    stacklevel=caller_level(),
                 )
             actor, critic = split_parameters(self.policy)
             self.policy.optimizer = KFACOptimizer(
@@ -456,11 +444,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         reports and saves. Without them, or with the saved values, the saved state is resumed as it was, the adapted
         learning rate included.
         """
-        _check_zip(cls.__name__, path)
-        legacy = "critic_fit" not in _saved_settings(path)  # saved by sb3_kfac 0.2.0
+        check_zip(cls.__name__, path)
+        legacy = "critic_fit" not in saved_settings(path)  # saved by sb3_kfac 0.2.0
         if legacy and "critic_fit" not in kwargs:
             kwargs["critic_fit"] = "joint"  # its critic is in the actor's optimizer
-        given = {key: kwargs.pop(key) for key in _LOAD_OVERRIDES if key in kwargs}
+        given = {key: kwargs.pop(key) for key in LOAD_OVERRIDES if key in kwargs}
         model = super().load(
             path,
             env=env,
@@ -479,7 +467,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         for name, optimizer in optimizers.items():
             saved = getattr(model, name, None)
             if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict):
-                missing = {key: getattr(optimizer, key) for key in _SETTINGS_SINCE_0_4 if key not in saved}
+                missing = {key: getattr(optimizer, key) for key in SETTINGS_SINCE_0_4 if key not in saved}
                 setattr(model, name, {**saved, **missing})
         model._apply_loaded_settings(given)
         return model
@@ -487,31 +475,31 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     def _apply_loaded_settings(self, given: dict[str, Any]) -> None:
         algorithm = type(self).__name__
         # the saved initial rate given again (rl-zoo3's -i passes the whole entry): the adapted one is resumed
-        if "learning_rate" in given and not _same_rate(given["learning_rate"], self.learning_rate):
+        if "learning_rate" in given and not same_rate(given["learning_rate"], self.learning_rate):
             self.learning_rate = given["learning_rate"]
             self._setup_lr_schedule()
-            initial = _check_learning_rate(algorithm, self.learning_rate)
+            initial = check_learning_rate(algorithm, self.learning_rate)
             for group in self.policy.optimizer.param_groups:
                 group["lr"] = initial
         if "adaptive_lr_kwargs" in given:
             allowed = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
-            changes = _known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)
+            changes = known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)
             merged = {**self.adaptive_lr_kwargs, **changes}
             KLAdaptiveLR(**merged)
-            _warn_changed(algorithm, "adaptive_lr_kwargs", self.adaptive_lr_kwargs, changes)
+            warn_changed(algorithm, "adaptive_lr_kwargs", self.adaptive_lr_kwargs, changes)
             self.adaptive_lr_kwargs = merged
         if "kfac_kwargs" in given:
-            changes = _known_keys(algorithm, "kfac_kwargs", given["kfac_kwargs"], KFAC_DEFAULTS, "`learning_rate`")
-            _warn_changed(algorithm, "kfac_kwargs", self.kfac_kwargs, changes)
-            self.kfac_kwargs = _apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
+            changes = known_keys(algorithm, "kfac_kwargs", given["kfac_kwargs"], KFAC_DEFAULTS, "`learning_rate`")
+            warn_changed(algorithm, "kfac_kwargs", self.kfac_kwargs, changes)
+            self.kfac_kwargs = apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
         if "critic_kfac_kwargs" in given:
-            changes = _known_keys(algorithm, "critic_kfac_kwargs", given["critic_kfac_kwargs"], CRITIC_KFAC_DEFAULTS)
+            changes = known_keys(algorithm, "critic_kfac_kwargs", given["critic_kfac_kwargs"], CRITIC_KFAC_DEFAULTS)
             critic = self.critic_optimizer
             if not isinstance(critic, KFACOptimizer):
-                _check(algorithm, "critic_kfac_kwargs", changes, False, "None unless the model's critic_fit is 'kfac'")
+                check(algorithm, "critic_kfac_kwargs", changes, False, "None unless the model's critic_fit is 'kfac'")
             else:
-                _warn_changed(algorithm, "critic_kfac_kwargs", self.critic_kfac_kwargs, changes)
-                self.critic_kfac_kwargs = _apply_kfac_settings(
+                warn_changed(algorithm, "critic_kfac_kwargs", self.critic_kfac_kwargs, changes)
+                self.critic_kfac_kwargs = apply_kfac_settings(
                     algorithm, "critic_kfac_kwargs", critic, self.critic_kfac_kwargs, changes
                 )
 
@@ -545,7 +533,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     ) -> None:
         """SB3's ``save``, written beside the target and renamed into place: an interrupted save (a kill, a full
         disk) leaves the previous file as it was, never a truncated zip."""
-        _atomic_write(path, lambda target: super(KFACAlgorithm, self).save(target, exclude=exclude, include=include))
+        atomic_write(path, lambda target: super(KFACAlgorithm, self).save(target, exclude=exclude, include=include))
 
     def save_sb3(self, path: str | pathlib.Path | io.BufferedIOBase, learning_rate: float | Schedule = 3e-4) -> None:
         """Save the model as a zip that plain SB3 opens: ``PPO.load`` (PPOKFAC) or ``A2C.load`` (ACKTR).
@@ -560,7 +548,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             adapted by the KL rule, means something else); a float or a schedule, as SB3 takes it
         """
         data = self.__dict__.copy()
-        for name in {*self._excluded_save_params(), "policy", *_OWN_SETTINGS}:
+        for name in {*self._excluded_save_params(), "policy", *OWN_SETTINGS}:
             data.pop(name, None)
         if data.get("batch_size", 0) is None:  # PPOKFAC's whole batch; SB3's PPO wants a size
             data["batch_size"] = self.n_steps * self.n_envs  # type: ignore[attr-defined]
@@ -573,7 +561,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             policy.parameters(), lr=data["lr_schedule"](1.0), **policy.optimizer_kwargs
         )
         params = {"policy": policy.state_dict(), "policy.optimizer": adam.state_dict()}
-        _atomic_write(path, lambda target: save_to_zip_file(target, data=data, params=params))
+        atomic_write(path, lambda target: save_to_zip_file(target, data=data, params=params))
 
     @property
     def joint_vf_coef(self) -> float:
@@ -692,191 +680,3 @@ def _contains(callback: object, kind: type[BaseCallback]) -> bool:
     if isinstance(callback, CallbackList):
         return _contains(callback.callbacks, kind)
     return isinstance(callback, list) and any(_contains(c, kind) for c in callback)
-
-
-# KFACOptimizer settings that zips of sb3_kfac 0.4.0 and before do not have
-_SETTINGS_SINCE_0_4 = ("float32_eigh_dim", "eigh_async")
-# load()'s keywords that _apply_loaded_settings writes into the loaded optimizers
-_LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
-# KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
-_GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
-_ATTRIBUTE_SETTINGS = (
-    "stat_decay",
-    "inv_update_freq",
-    "free_curvature",
-    "weight_decay_mode",
-    "float32_eigh_dim",
-    "eigh_async",
-)
-
-
-_LIBRARIES = (str(pathlib.Path(__file__).resolve().parents[1]), str(pathlib.Path(stable_baselines3.__file__).resolve().parent))
-
-
-def _caller_level() -> int:
-    """The ``stacklevel`` of the first caller outside sb3_kfac and SB3 (for a warning raised from deep in SB3's
-    constructors, whose depth differs between algorithms)."""
-    frame: FrameType | None = sys._getframe(1)
-    level = 1
-    while frame is not None and frame.f_code.co_filename.startswith(_LIBRARIES):
-        frame, level = frame.f_back, level + 1
-    return level
-
-
-def _zip_target(path: Any) -> pathlib.Path | None:
-    """The file SB3's ``load`` opens for a path (``.zip`` added as SB3 adds it); None for a file object or a
-    missing file (SB3's own error names it)."""
-    if not isinstance(path, (str, pathlib.Path)):
-        return None
-    target = pathlib.Path(path)
-    if not target.exists() and pathlib.Path(f"{target}.zip").exists():
-        target = pathlib.Path(f"{target}.zip")
-    return target if target.exists() else None
-
-
-def _check_zip(algorithm: str, path: Any) -> None:
-    """A clear error for a file that is not a whole zip (SB3 reports one as "No data found in the saved file")."""
-    target = _zip_target(path)
-    if target is None:
-        return
-    try:
-        with zipfile.ZipFile(target) as archive:
-            # a cut SB3 zip may still open as one of the torch archives stored inside it: its own "data" is gone
-            broken = archive.testzip() or (None if "data" in archive.namelist() else "the entry 'data'")
-    except zipfile.BadZipFile:
-        broken = "its directory"
-    if broken is not None:
-        raise ValueError(
-            f"{algorithm}.load: {target} is not a whole zip file ({broken} is damaged or missing): truncated or "
-            "corrupted, for example by a copy or a save that did not finish"
-        )
-
-
-def _saved_settings(path: Any) -> set[str]:
-    """The names of the settings in a saved zip's "data" entry (a file object is read and rewound)."""
-    if isinstance(path, (str, pathlib.Path)):
-        target = _zip_target(path)
-        if target is None:
-            return set()  # SB3's own error names the missing file
-        with zipfile.ZipFile(target) as archive:
-            return set(json.loads(archive.read("data")))
-    start = path.tell()
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return set(json.loads(archive.read("data")))
-    finally:
-        path.seek(start)
-
-
-def _atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[Any], None]) -> None:
-    """``write`` to a temporary file beside ``path`` (named as SB3 names it: ``.zip`` added without a suffix),
-    then rename it into place; a file object is written directly."""
-    if not isinstance(path, (str, pathlib.Path)):
-        write(path)
-        return
-    target = pathlib.Path(path)
-    if target.suffix == "":
-        target = pathlib.Path(f"{target}.zip")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        write(temporary)
-        os.replace(temporary, target)
-    finally:
-        temporary.unlink(missing_ok=True)
-
-
-def _same_rate(a: Any, b: Any) -> bool:
-    """Whether two learning rates are the same: equal floats, or the same schedule (rl-zoo3 wraps floats)."""
-
-    def value(rate: Any) -> Any:
-        return rate.val if isinstance(rate, ConstantSchedule) else rate
-
-    return value(a) == value(b)
-
-
-def _check_learning_rate(algorithm: str, learning_rate: Any) -> float:
-    """The initial learning rate, checked: a finite float > 0, or a schedule starting at one."""
-    if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
-        _check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
-    if callable(learning_rate):
-        initial = learning_rate(1.0)
-        ok = _finite(initial) and initial > 0
-        _check(
-            algorithm, "learning_rate", f"a schedule starting at {initial}", ok, "a schedule starting at a finite value > 0"
-        )
-        return float(initial)
-    ok = _finite(learning_rate) and learning_rate > 0
-    _check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
-    return float(learning_rate)
-
-
-def _same(saved: Any, given: Any) -> bool:
-    """Whether a given setting is the saved one: a schedule object (SB3's ``LinearSchedule``, δ's) by its type and
-    attributes; a function only as itself (one saved and loaded is another object, and says so)."""
-    if saved is given or (not callable(saved) and bool(saved == given)):
-        return True
-    if isinstance(saved, types.FunctionType) or isinstance(given, types.FunctionType):
-        return False
-    return type(saved) is type(given) and bool(getattr(saved, "__dict__", None)) and vars(saved) == vars(given)
-
-
-def _warn_changed(algorithm: str, name: str, saved: dict[str, Any], changes: dict[str, Any]) -> None:
-    """Say which settings given to ``load`` replace what the model trained with: rl-zoo3's ``-i`` passes its whole
-    YAML entry, whose values may be a later version's defaults."""
-    changed = {key: (saved[key], value) for key, value in changes.items() if key in saved and not _same(saved[key], value)}
-    if changed:
-        replaced = ", ".join(f"{key} {new!r} (saved: {old!r})" for key, (old, new) in changed.items())
-        warnings.warn(
-            f"{algorithm}.load: {name} given here replace the saved ones: {replaced}; pass the saved values to keep them",
-            stacklevel=4,
-        )
-
-
-def _apply_kfac_settings(
-    algorithm: str, name: str, optimizer: KFACOptimizer, current: dict[str, Any], changes: dict[str, Any]
-) -> dict[str, Any]:
-    """Write ``changes`` into a loaded optimizer; returns the settings it now has."""
-    merged = {**current, **changes}
-    for key, value in changes.items():
-        if key not in _GROUP_SETTINGS + _ATTRIBUTE_SETTINGS and value != current.get(key):
-            _check(algorithm, f"{name} {key}", value, False, f"the saved {current.get(key)!r}, which shapes the saved state")
-    try:  # the optimizer's own checks, on a throwaway one (its distributed setting too, which eigh_async depends on)
-        KFACOptimizer(torch.nn.Linear(1, 1), **merged, distributed=optimizer.distributed)
-    except ValueError as error:
-        raise ValueError(f"{algorithm}: {error}") from error
-    for group in optimizer.param_groups:
-        group.update({key: merged[key] for key in _GROUP_SETTINGS})
-    for key in _ATTRIBUTE_SETTINGS:
-        setattr(optimizer, key, merged[key])
-    return merged
-
-
-def _known_keys(algorithm: str, name: str, kwargs: Any, allowed: Iterable[str], lr: str | None = None) -> dict[str, Any]:
-    """``kwargs`` as a dict, checked: a mapping of allowed keys, an unknown key named with the closest allowed one."""
-    if kwargs is None:
-        return {}
-    if not isinstance(kwargs, Mapping):
-        hint = (
-            " (a 'dict(...)' string is for rl-zoo3's YAML and -params; in Python pass the dict itself)"
-            if isinstance(kwargs, str)
-            else ""
-        )
-        raise ValueError(f"{algorithm}: invalid {name}={kwargs!r}; allowed: a dict{hint}")
-    allowed = sorted(allowed)
-    for key in kwargs:
-        if key not in allowed:
-            close = difflib.get_close_matches(str(key), allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            note = f" (the learning rate is {lr})" if lr else ""
-            raise ValueError(f"{algorithm}: unknown {name} key {key!r}{hint}; allowed: {allowed}{note}")
-    return dict(kwargs)
-
-
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _check(algorithm: str, name: str, value: Any, ok: bool, allowed: str) -> None:
-    if not ok:
-        raise ValueError(f"{algorithm}: invalid {name}={value!r}; allowed: {allowed}")
