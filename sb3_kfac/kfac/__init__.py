@@ -2,6 +2,7 @@
 
 from sb3_kfac.kfac.factors import Factor, precondition
 from sb3_kfac.kfac.layers import ModuleHelper, register_layer_helper
-from sb3_kfac.kfac.optimizer import CurvatureRecorder, KFACOptimizer
+from sb3_kfac.kfac.optimizer import KFACOptimizer
+from sb3_kfac.kfac.recording import CurvatureRecorder
 
 __all__ = ["CurvatureRecorder", "Factor", "KFACOptimizer", "ModuleHelper", "precondition", "register_layer_helper"]

@@ -29,7 +29,7 @@ import torch.distributed as dist
 from torch import Tensor, nn
 
 from sb3_kfac.kfac.factors import Factor
-from sb3_kfac.kfac.optimizer import BlockStatistics, Statistics
+from sb3_kfac.kfac.recording import BlockStatistics, Statistics
 
 DECOMPOSE = ("assigned", "everywhere")
 

@@ -19,19 +19,18 @@ from __future__ import annotations
 
 import logging
 import math
-import weakref
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import Tensor, nn
 from torch.optim import Optimizer
 
+from sb3_kfac.kfac.background import BackgroundDecompositions, pending_from_state, pending_state
 from sb3_kfac.kfac.factors import Factor, precondition
 from sb3_kfac.kfac.layers import FreeParameterHelper, LayerHelper, ModuleHelper
+from sb3_kfac.kfac.recording import BlockStatistics, CurvatureRecorder, ForwardHook, Statistics
 from sb3_kfac.kfac.registration import register
 
 if TYPE_CHECKING:
@@ -41,238 +40,6 @@ logger = logging.getLogger(__name__)
 
 FREE_CURVATURES = ("exact", "damping")
 WEIGHT_DECAY_MODES = ("gradient", "damping")
-
-
-@dataclass
-class BlockStatistics:
-    """One block's statistics from one recording: the means and the numbers of rows they average over.
-
-    :param a: the A statistic, mean ā āᵀ over ``a_count`` rows (None for a free parameter, whose A is [1])
-    :param a_count: rows behind ``a`` (samples, or samples × positions for a convolution)
-    :param g: the G statistic, mean over ``g_count`` per-sample output-gradient outer products (or their diagonal)
-    :param g_count: rows behind ``g``
-    """
-
-    a: Tensor | None
-    a_count: int
-    g: Tensor
-    g_count: int
-
-
-# statistics of one recording: block name -> its statistics
-Statistics = dict[str, BlockStatistics]
-
-
-class _Accumulator:
-    """Sums of one block's statistics over the passes of one ``record_curvature`` block."""
-
-    def __init__(self) -> None:
-        self.a_sum: Tensor | None = None
-        self.a_rows = 0
-        self.g_sum: Tensor | None = None
-        self.g_samples = 0
-
-    def add_a(self, stat: tuple[Tensor, int]) -> None:
-        self.a_sum = stat[0] if self.a_sum is None else self.a_sum + stat[0]
-        self.a_rows += stat[1]
-
-    def add_g(self, stat: tuple[Tensor, int]) -> None:
-        self.g_sum = stat[0] if self.g_sum is None else self.g_sum + stat[0]
-        self.g_samples += stat[1]
-
-
-class CurvatureRecorder:
-    """Handle yielded by :meth:`KFACOptimizer.record_curvature`.
-
-    A backward pass of the (batch-mean) Fisher loss in the block records every Linear and Conv2d layer:
-    :meth:`backward` does it without computing parameter gradients (``.grad`` is left alone), and a plain
-    ``fisher_loss.backward()`` works too. Free parameters need per-sample gradients, in one of three ways,
-    cheapest first:
-
-    * :meth:`per_sample`: use the returned ``(B, *shape)`` view of the parameter in the forward pass instead of
-      the parameter; its gradient rows are the per-sample gradients, at no extra cost;
-    * :meth:`add_per_sample_grads`: hand over per-sample gradients you computed;
-    * :meth:`backward_per_sample`: give the per-sample losses; a vectorized backward pass over the batch
-      (B rows of the graph between the losses and the free parameters: quadratic in B) finds them.
-    """
-
-    def __init__(self, optimizer: KFACOptimizer) -> None:
-        self._optimizer = optimizer
-        self.accumulators: dict[str, _Accumulator] = {}
-        self.paused = False  # True during the vectorized per-sample pass, whose gradients are not the G statistic
-        self.targets: list[Tensor] = []  # recorded outputs and per-sample views: what backward() differentiates
-        self.per_sample_params: list[nn.Parameter] = []  # free parameters that entered through per_sample()
-
-    @property
-    def active(self) -> bool:
-        return self._optimizer._recorder is self and not self.paused
-
-    def accumulator(self, name: str) -> _Accumulator:
-        return self.accumulators.setdefault(name, _Accumulator())
-
-    def _free_helper(self, param: nn.Parameter, caller: str) -> FreeParameterHelper:
-        for helper in self._optimizer.registration.free_helpers:
-            if helper.params[0] is param:
-                return helper
-        raise ValueError(
-            f"{caller}: got a parameter that is not a free parameter of this optimizer "
-            f"(free parameters: {[h.name for h in self._optimizer.registration.free_helpers]})"
-        )
-
-    def per_sample(self, param: nn.Parameter, batch_size: int) -> Tensor:
-        """A ``(batch_size, *param.shape)`` view of a free parameter whose gradient is recorded per sample.
-
-        Use it where the parameter enters the per-sample computation (it must broadcast there, as a
-        state-independent ``log_std`` does). With a batch-mean Fisher loss, row i of its gradient is
-        (1/B)·∂ℓᵢ/∂θ, so the per-sample gradients come out of the ordinary backward pass.
-        """
-        helper = self._free_helper(param, "per_sample")
-        expanded = param.expand(batch_size, *param.shape)
-        if expanded.requires_grad:
-
-            def hook(grad: Tensor) -> None:
-                if self.active:  # statistics of detached tensors build no graph: no no_grad() needed
-                    self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach() * grad.shape[0]))
-
-            expanded.register_hook(hook)
-            self.targets.append(expanded)
-            self.per_sample_params.append(param)
-        return expanded
-
-    def add_per_sample_grads(self, grads: Mapping[nn.Parameter, Tensor]) -> None:
-        """Record free-parameter curvature from per-sample gradients of shape ``(B, *param.shape)``.
-
-        :param grads: per-sample gradients of the per-sample Fisher losses ℓᵢ (not of their mean)
-        """
-        for param, grad in grads.items():
-            helper = self._free_helper(param, "add_per_sample_grads")
-            if grad.shape[1:] != param.shape:
-                raise ValueError(
-                    f"add_per_sample_grads: gradients for '{helper.name}' must have shape (B, {tuple(param.shape)}), "
-                    f"got {tuple(grad.shape)}"
-                )
-            self.accumulator(helper.name).add_g(helper.g_statistic(grad.detach()))
-
-    def backward(self, loss: Tensor, retain_graph: bool | None = None) -> None:
-        """Backward the batch-mean Fisher loss to the recorded layers' outputs and per-sample views only.
-
-        The factors are recorded as by ``loss.backward()``, but no parameter gradient is computed: that
-        saves the weight-gradient products and leaves ``.grad`` for the training loss.
-
-        :param loss: the batch-mean Fisher loss (a scalar)
-        :param retain_graph: keep the graph for the training loss's backward (default: False)
-        """
-        if not self.targets:
-            raise RuntimeError("CurvatureRecorder.backward: no registered layer ran a forward pass in this block")
-        torch.autograd.grad(loss, self.targets, retain_graph=bool(retain_graph), allow_unused=True)
-
-    def backward_per_sample(
-        self, losses: Tensor, retain_graph: bool | None = None, params: Sequence[nn.Parameter] | None = None
-    ) -> None:
-        """Backward the mean of per-sample Fisher losses and record the free parameters' exact blocks.
-
-        The free parameters' per-sample gradients come from one vectorized (``is_grads_batched``) backward
-        pass restricted to the graph between the losses and those parameters; its cost grows with B², so
-        prefer :meth:`per_sample` where the parameter broadcasts over the batch. Like :meth:`backward`, it
-        leaves ``.grad`` alone.
-
-        :param losses: per-sample Fisher losses ℓᵢ, shape (B,)
-        :param retain_graph: keep the graph for the training loss's backward (default: False)
-        :param params: the free parameters to record this way (default: all of them); the others must come
-            through :meth:`per_sample` views or :meth:`add_per_sample_grads`
-        """
-        if losses.dim() != 1:
-            raise ValueError(f"backward_per_sample: losses must have shape (B,), got {tuple(losses.shape)}")
-        free = [h.params[0] for h in self._optimizer.registration.free_helpers] if params is None else list(params)
-        for param in free:
-            self._free_helper(param, "backward_per_sample")
-        if free:
-            eye = torch.eye(losses.shape[0], device=losses.device, dtype=losses.dtype)
-            self.paused = True
-            try:
-                grads = torch.autograd.grad(
-                    losses, free, grad_outputs=eye, is_grads_batched=True, retain_graph=True, allow_unused=True
-                )
-            finally:
-                self.paused = False
-            self.add_per_sample_grads({p: g for p, g in zip(free, grads) if g is not None})
-        if self.targets:
-            self.backward(losses.mean(), retain_graph=retain_graph)
-
-
-class _ForwardHook:
-    """The forward hook on a registered module inside a ``record_curvature()`` block: its helper, and its optimizer
-    held weakly.
-
-    A model copied or pickled inside a block gets a hook that does nothing: its modules are not the ones the optimizer
-    preconditions, so they must not feed its factors (and the optimizer must not be copied with them).
-    """
-
-    def __init__(self, optimizer: KFACOptimizer | None, helper: ModuleHelper | None) -> None:
-        self._optimizer = None if optimizer is None else weakref.ref(optimizer)
-        self._helper = helper
-
-    def __call__(self, module: nn.Module, inputs: tuple[Any, ...], output: Tensor) -> None:
-        optimizer = None if self._optimizer is None else self._optimizer()
-        if optimizer is not None and self._helper is not None:
-            optimizer._forward_hook(self._helper, inputs, output)
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> _ForwardHook:
-        return _ForwardHook(None, None)
-
-    def __reduce__(self) -> tuple[type, tuple[None, None]]:
-        return (_ForwardHook, (None, None))
-
-
-Decompositions = dict[tuple[str, int], tuple[Tensor, Tensor | None] | None]  # (block, 0 = A / 1 = G) -> result
-
-
-class _BackgroundDecompositions:
-    """Eigendecompositions of snapshots of the factors, computed in a background thread between two refreshes.
-
-    ``submit`` hands over copies of the factor values due at one refresh; ``take`` waits for their
-    decompositions at the next. Only copies cross the thread boundary, and the results are installed by the
-    caller's thread, so what a step uses depends on the step count alone, never on the timing of the thread.
-    """
-
-    def __init__(self, results: Decompositions | None = None) -> None:
-        self._executor: ThreadPoolExecutor | None = None
-        self._pending: tuple[Future[Decompositions], list[tuple[str, int]]] | None = None
-        self._results = results
-
-    def submit(self, jobs: list[tuple[tuple[str, int], Factor, Tensor]]) -> None:
-        """Decompose ``jobs`` ((block, side), factor, a copy of its value) in the thread, each in the precision its
-        factor has now."""
-        self.take()  # at most one batch in flight
-        if self._executor is None:
-            self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kfac-eigh")
-        work = [(key, factor, value, factor.eigh_dtype) for key, factor, value in jobs]
-        future = self._executor.submit(lambda: {key: f.decomposition_of(v, dtype) for key, f, v, dtype in work})
-        self._pending = (future, [key for key, *_ in jobs])
-
-    def take(self) -> Decompositions | None:
-        """The results of the last ``submit`` (waiting for them), once; None if there are none. An error in the
-        thread counts as a failed decomposition of each of its factors, which keep their last good one."""
-        if self._pending is not None:
-            (future, keys), self._pending = self._pending, None
-            try:
-                self._results = future.result()
-            except Exception:  # the thread's error must not stop every later step and save
-                logger.exception("KFACOptimizer: the background eigendecompositions failed")
-                self._results = dict.fromkeys(keys)
-        results, self._results = self._results, None
-        return results
-
-    def close(self) -> None:
-        """Drop what is in flight and let the thread go."""
-        if self._executor is not None:
-            self._executor.shutdown(wait=False, cancel_futures=True)
-        self._executor, self._pending, self._results = None, None, None
-
-    def peek(self) -> Decompositions | None:
-        """The results of the last ``submit`` (waiting for them), kept for ``take``: what a state dict saves."""
-        self._results = self.take()
-        return self._results
 
 
 class KFACOptimizer(Optimizer):
@@ -392,7 +159,7 @@ class KFACOptimizer(Optimizer):
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
         self.float32_eigh_dim = float32_eigh_dim
         self.distributed = distributed
-        self._background = _BackgroundDecompositions()
+        self._background = BackgroundDecompositions()
         self.eigh_async = eigh_async
         self.steps = 0
         self.skipped_steps = 0
@@ -447,7 +214,7 @@ class KFACOptimizer(Optimizer):
         recorder = CurvatureRecorder(self)
         self._recorder = recorder
         # hooked only inside the block: outside it (the rollouts' forward passes) a hook would cost every module call
-        handles = [h.module.register_forward_hook(_ForwardHook(self, h)) for h in self.registration.module_helpers]
+        handles = [h.module.register_forward_hook(ForwardHook(self, h)) for h in self.registration.module_helpers]
         try:
             yield recorder
         finally:
@@ -525,10 +292,28 @@ class KFACOptimizer(Optimizer):
         if closure is not None:
             with torch.enable_grad():
                 loss = closure()
+        found = self._natural_gradient()
+        if found is None:
+            return loss
+        blocks, directions, vg_sum = found
         group = self.param_groups[0]
-        lr, momentum, kl_clip, weight_decay = group["lr"], group["momentum"], group["kl_clip"], group["weight_decay"]
+        lr, kl_clip = group["lr"], group["kl_clip"]
+        nu = 1.0
+        if kl_clip is not None and vg_sum > 0 and lr > 0:  # lr = 0: the end of a schedule decayed to 0
+            nu = min(1.0, math.sqrt(kl_clip / (lr**2 * vg_sum)))
+        self.last_trust_scale = nu
+        self._apply(blocks, directions, nu)
+        if self.eigh_async and self.steps % self.inv_update_freq == 0:
+            self._hand_over([h for h in blocks if not self._damping_only(h)])
+        self.steps += 1
+        return loss
+
+    def _natural_gradient(self) -> tuple[list[LayerHelper], list[Tensor], float] | None:
+        """The preconditioned direction V of every block with a gradient, and Σ⟨V, ∇⟩ over them; None where the step
+        is skipped (counted, with its reason)."""
+        group = self.param_groups[0]
+        weight_decay = group["weight_decay"]
         damping = group["damping"] + weight_decay
-        dampening = group.get("dampening", 0.0)  # a state dict saved before dampening existed has none
         gradient_decay = weight_decay if self.weight_decay_mode == "gradient" else 0.0
 
         blocks: list[tuple[LayerHelper, Tensor]] = []
@@ -537,15 +322,15 @@ class KFACOptimizer(Optimizer):
             if grad is not None:
                 blocks.append((helper, grad))
         if not blocks:
-            return loss
+            return None
         # a block whose every recording so far was rejected as non-finite has no curvature to step with yet
         missing = [h.name for h, _ in blocks if not self._damping_only(h) and self.factors[h.name][1].value is None]
         if missing:
             self._skip(f"no finite curvature recorded yet for '{missing[0]}': its statistics were non-finite")
-            return loss
+            return None
         if not self._refresh_eigenbases([h for h, _ in blocks if not self._damping_only(h)]):
             self._skip("no eigendecomposition available yet")
-            return loss
+            return None
 
         directions = []
         for helper, grad in blocks:
@@ -562,17 +347,19 @@ class KFACOptimizer(Optimizer):
         vg_sum = float(torch.stack([(v * grad).sum() for v, (_, grad) in zip(directions, blocks)]).sum())
         if not math.isfinite(vg_sum):
             self._skip("non-finite gradient or natural gradient")
-            return loss
-        nu = 1.0
-        if kl_clip is not None and vg_sum > 0 and lr > 0:  # lr = 0: the end of a schedule decayed to 0
-            nu = min(1.0, math.sqrt(kl_clip / (lr**2 * vg_sum)))
-        self.last_trust_scale = nu
+            return None
+        return [h for h, _ in blocks], directions, vg_sum
 
+    def _apply(self, helpers: list[LayerHelper], directions: list[Tensor], nu: float) -> None:
+        """Heavy-ball momentum on the directions scaled by ν: buf ← m·buf + (1−d)·ν·V, θ ← θ − η·buf."""
+        group = self.param_groups[0]
+        lr, momentum = group["lr"], group["momentum"]
+        dampening = group.get("dampening", 0.0)  # a state dict saved before dampening existed has none
         params: list[Tensor] = []
         steps: list[Tensor] = []
         updates: list[Tensor] = []
         buffers: list[Tensor] = []
-        for (helper, _), direction in zip(blocks, directions):
+        for helper, direction in zip(helpers, directions):
             for param, update in zip(helper.params, helper.from_matrix(direction)):
                 if param.grad is None:
                     continue
@@ -588,15 +375,11 @@ class KFACOptimizer(Optimizer):
                     buffers.append(state["momentum_buffer"])
                 params.append(param)
                 steps.append(state["momentum_buffer"])
-        # buf ← m·buf + (1−dampening)·ν·V and θ ← θ − η·buf, one fused call per operation rather than one per tensor
+        # one fused call per operation rather than one per tensor
         if buffers:
             torch._foreach_mul_(buffers, momentum)
             torch._foreach_add_(buffers, updates, alpha=nu * (1.0 - dampening))
         torch._foreach_add_(params, steps, alpha=-lr)
-        if self.eigh_async and self.steps % self.inv_update_freq == 0:
-            self._hand_over([h for h, _ in blocks if not self._damping_only(h)])
-        self.steps += 1
-        return loss
 
     def _gradient_matrix(self, helper: LayerHelper, weight_decay: float) -> Tensor | None:
         if all(p.grad is None for p in helper.params):
@@ -696,7 +479,7 @@ class KFACOptimizer(Optimizer):
             "inv_update_freq": self.inv_update_freq,
             "float32_eigh_dim": self.float32_eigh_dim,
             # eigh_async: the decompositions in flight, which the next refresh installs
-            "pending_decompositions": _pending_state(self._background.peek()),
+            "pending_decompositions": pending_state(self._background.peek()),
             "factors": {name: {"A": a.state_dict(), "G": g.state_dict()} for name, (a, g) in self.factors.items()},
         }
         return state
@@ -724,39 +507,8 @@ class KFACOptimizer(Optimizer):
         self.float32_eigh_dim = kfac.get("float32_eigh_dim")
         self._background.close()
         places = {h.name: (h.params[0].device, h.params[0].dtype) for h in self.registration.helpers}
-        pending = _pending_from_state(kfac.get("pending_decompositions"), places) if self.eigh_async else None
-        self._background = _BackgroundDecompositions(pending)
-
-
-_SIDES = ("A", "G")
-
-
-def _pending_state(results: Decompositions | None) -> dict[str, dict[str, Any]] | None:
-    """Decompositions in flight as a state-dict entry: block -> side -> [eigenvalues, eigenvectors] or None."""
-    if results is None:
-        return None
-    state: dict[str, dict[str, Any]] = {}
-    for (name, which), result in results.items():
-        state.setdefault(name, {})[_SIDES[which]] = None if result is None else list(result)
-    return state
-
-
-def _pending_from_state(
-    state: dict[str, dict[str, Any]] | None, places: dict[str, tuple[torch.device, torch.dtype]]
-) -> Decompositions | None:
-    """The inverse of :func:`_pending_state`, each block's tensors on its parameters' device and dtype."""
-    if state is None:
-        return None
-
-    def moved(name: str, tensor: Tensor | None) -> Tensor | None:
-        device, dtype = places[name]
-        return None if tensor is None else tensor.to(device=device, dtype=dtype).clone()
-
-    return {
-        (name, _SIDES.index(side)): None if result is None else (moved(name, result[0]), moved(name, result[1]))  # type: ignore[misc]
-        for name, sides in state.items()
-        for side, result in sides.items()
-    }
+        pending = pending_from_state(kfac.get("pending_decompositions"), places) if self.eigh_async else None
+        self._background = BackgroundDecompositions(pending)
 
 
 def _all_finite(groups: list[list[Tensor]]) -> list[bool]:
