@@ -24,6 +24,11 @@ Every run writes its learning curve as it goes, one row per iteration, to
   Σ (μ_new − μ_old)² / 2σ_new². Measured by the harness around ``train()`` (empty for other policies, for an
   update in which K-FAC took no step, and in runs committed before the column existed). In a data-parallel run it
   is rank 0's batch, where ``kl`` of a K-FAC run is the mean over the ranks.
+- ``explained_variance``: 1 − Var(returns − values) / Var(returns) of the critic before the update, on the batch it
+  has just collected (its prediction of returns it has not been fitted to: SB3's ``train/explained_variance``);
+  ``fitted_explained_variance``: the same of the critic after the update, on the same batch (how well the update
+  fitted it). Measured by the harness around ``train()``, rank 0's batch (empty in runs committed before the
+  columns existed).
 
 A group with ``world_size: N`` (N > 1) runs each of its runs data-parallel on N processes (torchrun on this
 machine, gloo, :mod:`sb3_kfac.common.distributed`), named ``...__s<seed>__w<N>``: ``n_timesteps`` is the run's
@@ -58,6 +63,7 @@ import copy
 import csv
 import datetime
 import json
+import math
 import os
 import platform
 import subprocess
@@ -84,6 +90,8 @@ FIELDS = [
     "trust_scale",
     "policy_std",
     "kl_std",
+    "explained_variance",
+    "fitted_explained_variance",
 ]
 EVAL_FIELDS = ["due", "timesteps", "mean_return", "std_return", "episodes"]
 
@@ -205,7 +213,7 @@ def run_one(run: Run, results: Path) -> None:
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.evaluation import evaluate_policy
-    from stable_baselines3.common.utils import obs_as_tensor
+    from stable_baselines3.common.utils import explained_variance, obs_as_tensor
     from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 
     import sb3_kfac
@@ -217,6 +225,7 @@ def run_one(run: Run, results: Path) -> None:
     train_time = [0.0]
     measured_kl: list[float | None] = [None]
     measured_std_kl: list[float | None] = [None]
+    measured_ev = [math.nan, math.nan]  # the critic's explained variance on the batch before and after the update
 
     class CurveWriter(BaseCallback):
         """One row per iteration, written when the iteration's train() is over (SB3 has no event after it)."""
@@ -248,6 +257,8 @@ def run_one(run: Run, results: Path) -> None:
                     "trust_scale": "" if optimizer is None else f"{optimizer.last_trust_scale:.6g}",
                     "policy_std": _policy_std(model),
                     "kl_std": "" if measured_std_kl[0] is None else f"{measured_std_kl[0]:.6g}",
+                    "explained_variance": f"{measured_ev[0]:.6g}",
+                    "fitted_explained_variance": f"{measured_ev[1]:.6g}",
                 }
             )
             self.file.flush()
@@ -336,10 +347,15 @@ def run_one(run: Run, results: Path) -> None:
             # (environment-major), so the old and the new policy are compared on the same observations
             observations = obs_as_tensor(buffer_rows(), model.device)
             old = policy_distribution(observations)
+            returns = model.rollout_buffer.returns.flatten()
+            measured_ev[0] = explained_variance(model.rollout_buffer.values.flatten(), returns)
             began = time.perf_counter()
             timed()
             train_time[0] += time.perf_counter() - began
             new = policy_distribution(observations)
+            with torch.no_grad():
+                fitted = model.policy.predict_values(observations).cpu().numpy().flatten()
+            measured_ev[1] = explained_variance(fitted, returns)
             skipped = hasattr(model, "kl_after_update") and model.kl_after_update is None  # K-FAC took no step
             measured_std_kl[0] = None if skipped else std_kl(old, new)
             if not hasattr(model, "kl_after_update"):

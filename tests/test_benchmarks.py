@@ -81,6 +81,10 @@ def test_a_sweep_writes_curves_and_resumes(tmp_path):
             assert all(0 < float(r["policy_std"]) < 10 and float(r["policy_std"]) != 1.0 for r in rows)
             # the std's part of the KL: of the same update, no more than its whole
             assert all(0 < float(r["kl_std"]) <= float(r["kl"]) * (1 + 1e-4) for r in moved)
+            # the critic's explained variance on each batch, before its update and after: at most 1, and finite (the
+            # returns of a batch vary)
+            for column in ("explained_variance", "fitted_explained_variance"):
+                assert all(np.isfinite(float(r[column])) and float(r[column]) <= 1 for r in rows)
         summary = json.loads((results / f"{algo}__Pendulum-v1__small__4k__s0.json").read_text())
         assert summary["hyperparams"]["n_steps"] == "256" and summary["overrides"] == {"n_steps": 256}
         assert summary["final_return"] == pytest.approx(float(small[-1]["mean_return"]), abs=1e-3)
