@@ -19,7 +19,7 @@ a run depends on its length, so these are the steps of a run of length T. For PP
 decays linearly over the run, they are the first half of a 1M-step run, the comparison that the 1M-step
 stage makes.
 
-What each later round asks and its rule are in ablation_rounds.py; the tables and the rules' arithmetic in
+What each later round asks and its rule are in ablation_rounds.py; the tables and ACKTR's rules in
 ablation_tables.py; this file writes the page.
 
     python benchmarks/ablation.py          # reads benchmarks/results/runs, writes docs/ablation.md + docs/ablation/*.png

@@ -226,8 +226,8 @@ def acktr_rows(settings: dict[tuple[str, str, str], Runs], candidates: set[tuple
 
 
 def ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
-    """The environments where the first setting's mean AUC is above the second's, the measure both rules between two
-    settings count.
+    """The environments where the first setting's mean AUC is above the second's, the measure every rule between two
+    settings counts.
 
     :param pairs: per environment, (the setting, the one it is set against)
     :param budget: the AUC's horizon

@@ -331,7 +331,7 @@ groups:
         kfac_kwargs: {damping: 1.0}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
-  # the published ACKTR"). The rule between ACKTR's log_std settings stays on seeds 0-2.
+  # the published ACKTR"). ACKTR's rules stay on seeds 0-2.
   final_acktr_evaluated:
     algos: [acktr]
     base: {acktr: *report}

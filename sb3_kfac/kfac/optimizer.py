@@ -310,7 +310,7 @@ class KFACOptimizer(Optimizer):
 
     def _natural_gradient(self) -> tuple[list[LayerHelper], list[Tensor], float] | None:
         """The preconditioned direction V of every block with a gradient, and Σ⟨V, ∇⟩ over them; None where the step
-        is skipped (counted, with its reason)."""
+        is skipped: no block has a gradient, or a skip, counted with its reason."""
         group = self.param_groups[0]
         weight_decay = group["weight_decay"]
         damping = group["damping"] + weight_decay
@@ -351,7 +351,8 @@ class KFACOptimizer(Optimizer):
         return [h for h, _ in blocks], directions, vg_sum
 
     def _apply(self, helpers: list[LayerHelper], directions: list[Tensor], nu: float) -> None:
-        """Heavy-ball momentum on the directions scaled by ν: buf ← m·buf + (1−d)·ν·V, θ ← θ − η·buf."""
+        """Heavy-ball momentum on the directions scaled by ν: buf ← m·buf + (1−d)·ν·V (with m = 0, buf = ν·V),
+        θ ← θ − η·buf."""
         group = self.param_groups[0]
         lr, momentum = group["lr"], group["momentum"]
         dampening = group.get("dampening", 0.0)  # a state dict saved before dampening existed has none
