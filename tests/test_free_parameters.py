@@ -34,12 +34,13 @@ def per_sample_grads_by_loop(loss_fn, param: nn.Parameter, batch: int) -> torch.
     return torch.stack([torch.autograd.grad(loss_fn(i), param)[0] for i in range(batch)])
 
 
-@pytest.mark.parametrize("way", ["per_sample", "backward"])
-def test_free_block_is_mean_outer_product_of_per_sample_gradients_and_step_is_exact(way):
+@pytest.mark.parametrize("way, free_damping", [("per_sample", None), ("backward", None), ("per_sample", 0.3)])
+def test_free_block_is_mean_outer_product_of_per_sample_gradients_and_step_is_exact(way, free_damping):
+    """With ``free_damping`` the free block is damped by it, the layers' blocks by ``damping`` still."""
     torch.manual_seed(0)
     policy = GaussianPolicy()
     lr, damping, kl_clip = 0.5, 1e-2, 1e-5
-    opt = KFACOptimizer(policy, lr=lr, momentum=0.0, damping=damping, kl_clip=kl_clip)
+    opt = KFACOptimizer(policy, lr=lr, momentum=0.0, damping=damping, kl_clip=kl_clip, free_damping=free_damping)
     obs = torch.randn(32, 4)
     actions = policy.sample(obs)
 
@@ -70,7 +71,7 @@ def test_free_block_is_mean_outer_product_of_per_sample_gradients_and_step_is_ex
     before_w = torch.cat([policy.mean.weight, policy.mean.bias[:, None]], dim=1).detach().clone()
     before_s = policy.log_std.detach().clone()
     v_w = damped_kron_solve(a_ref, g_ref, grad_w, damping)
-    v_s = torch.linalg.solve(f_log_std + damping * torch.eye(3), grad_s)
+    v_s = torch.linalg.solve(f_log_std + (damping if free_damping is None else free_damping) * torch.eye(3), grad_s)
     nu = trust_scale([v_w, v_s], [grad_w, grad_s], lr, kl_clip)
     assert nu < 1.0
     opt.step()

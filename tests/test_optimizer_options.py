@@ -94,9 +94,10 @@ class ScaledLinear(nn.Module):
         return self.linear(x) * self.log_scale.exp()
 
 
-@pytest.mark.parametrize("weight_decay_mode", ["gradient", "damping"])
-def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(weight_decay_mode):
-    """The free block's direction is (∇ + wd·θ)/(λ + wd), and it counts in the trust region's sum."""
+@pytest.mark.parametrize("weight_decay_mode, free_damping", [("gradient", None), ("damping", None), ("gradient", 0.2)])
+def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(weight_decay_mode, free_damping):
+    """The free block's direction is (∇ + wd·θ)/(λ_f + wd), λ_f = ``free_damping`` or else λ, and it counts in the
+    trust region's sum; the layer's block is damped by λ."""
     torch.manual_seed(2)
     model = ScaledLinear()
     lr, damping, weight_decay, kl_clip = 0.2, 1e-2, 1e-3, 1e-5
@@ -110,6 +111,7 @@ def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(w
         inv_update_freq=1,
         free_curvature="damping",
         weight_decay_mode=weight_decay_mode,
+        free_damping=free_damping,
     )
     x, targets = torch.randn(16, 4), torch.randn(16, 3)
     # oracle factors of the linear layer: its inputs, and the per-sample gradients at its output
@@ -124,7 +126,8 @@ def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(w
     decayed = weight_decay if weight_decay_mode == "gradient" else 0.0
     grad_w = grad_matrix(model.linear) + decayed * weight_matrix(model.linear).detach()
     grad_s = model.log_scale.grad[:, None] + decayed * model.log_scale.detach()[:, None]
-    directions = [damped_kron_solve(a, g, grad_w, damping + weight_decay), grad_s / (damping + weight_decay)]
+    free = damping if free_damping is None else free_damping
+    directions = [damped_kron_solve(a, g, grad_w, damping + weight_decay), grad_s / (free + weight_decay)]
     nu = trust_scale(directions, [grad_w, grad_s], lr, kl_clip)
     assert nu < 1.0
     expected_w = weight_matrix(model.linear).detach() - lr * nu * directions[0]
@@ -144,6 +147,9 @@ def test_free_curvature_damping_steps_free_parameters_by_gradient_over_damping(w
         (dict(free_curvature="diagonal"), "invalid free_curvature='diagonal'; allowed: one of \\('exact', 'damping'\\)"),
         (dict(weight_decay_mode="loss"), "invalid weight_decay_mode='loss'; allowed: one of \\('gradient', 'damping'\\)"),
         (dict(free_curvature="damping", damping=0.0), "invalid damping=0.0; allowed: > 0 \\(or weight_decay > 0\\)"),
+        (dict(free_curvature="damping", free_damping=0.0), "invalid free_damping=0.0; allowed: > 0 \\(or weight_decay > 0"),
+        (dict(free_damping=-0.1), "invalid free_damping=-0.1; allowed: a finite float >= 0 or None"),
+        (dict(free_damping=float("nan")), "invalid free_damping=nan; allowed: a finite float >= 0 or None"),
         (dict(float32_eigh_dim=0), "invalid float32_eigh_dim=0; allowed: an int >= 1 or None"),
         (dict(float32_eigh_dim=256.0), "invalid float32_eigh_dim=256.0; allowed: an int >= 1 or None"),
     ],

@@ -230,6 +230,33 @@ def test_a_model_saved_before_float32_eigh_dim_and_eigh_async_runs_as_it_was_tra
     assert [f.eigh_dtype for f in wide.kfac_optimizer.factors["mlp_extractor.policy_net.0"]] == [torch.float32] * 2
 
 
+def test_free_damping_is_saved_and_a_model_saved_without_it_runs_as_it_was_trained(tmp_path, monkeypatch):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(free_damping=0.2))
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    loaded = PPOKFAC.load(tmp_path / "model.zip")
+    assert loaded.kfac_kwargs["free_damping"] == loaded.kfac_optimizer.param_groups[0]["free_damping"] == 0.2
+    # saved before the setting existed: neither the settings nor the optimizer's param groups hold it
+    model.kfac_kwargs.pop("free_damping")
+    state_dict = KFACOptimizer.state_dict
+
+    def without_the_key(self):
+        state = state_dict(self)
+        for group in state["param_groups"]:
+            group.pop("free_damping")
+        return state
+
+    with monkeypatch.context() as patch:
+        patch.setattr(KFACOptimizer, "state_dict", without_the_key)
+        model.save(tmp_path / "old.zip")
+    old = PPOKFAC.load(tmp_path / "old.zip")
+    assert "free_damping" not in old.kfac_optimizer.param_groups[0]  # its blocks are all damped by `damping`
+    assert old.kfac_kwargs["free_damping"] is None
+    given = PPOKFAC.load(tmp_path / "old.zip", env=model.get_env(), kfac_kwargs=dict(free_damping=0.5))
+    assert given.kfac_kwargs["free_damping"] == given.kfac_optimizer.param_groups[0]["free_damping"] == 0.5
+    given.learn(64)  # and it steps with it
+
+
 @pytest.mark.parametrize(
     "kwargs, message, saved",
     [

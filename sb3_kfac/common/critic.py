@@ -51,6 +51,7 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
     float32_eigh_dim=256,
     eigh_async=False,
     free_curvature="exact",
+    free_damping=None,
 )
 
 # the defaults that depend on the fit: (learning rate, passes over the rollout, batch size; None: the whole rollout).

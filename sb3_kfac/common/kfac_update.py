@@ -62,11 +62,12 @@ from sb3_kfac.common.saving import (
     LEGACY_ADAPTIVE_LR_SETTINGS,
     LEGACY_KFAC_SETTINGS,
     LOAD_OVERRIDES,
+    NEWER_SETTINGS,
     OWN_SETTINGS,
-    SETTINGS_SINCE_0_4,
     apply_kfac_settings,
     atomic_write,
     check_zip,
+    optimizer_setting,
     same_rate,
     saved_settings,
     warn_changed,
@@ -89,6 +90,7 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
     dampening=0.0,
     free_curvature="exact",
     weight_decay_mode="gradient",
+    free_damping=None,
 )
 
 
@@ -461,13 +463,13 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if legacy:  # the settings 0.2.0 had and did not save, so that the model reports (and saves) what it runs
             model.kfac_kwargs = {**LEGACY_KFAC_SETTINGS, **model.kfac_kwargs}
             model.adaptive_lr_kwargs = {**LEGACY_ADAPTIVE_LR_SETTINGS, **model.adaptive_lr_kwargs}
-        # saved before these settings existed (up to 0.4.0): the optimizers run with what their state restored (float64
-        # eigendecompositions) or the constructor's default, and the settings say so
+        # saved before these settings existed: the optimizers run with what their state restored or the constructor's
+        # default, and the settings say so
         optimizers = {"kfac_kwargs": model.kfac_optimizer, "critic_kfac_kwargs": model.critic_optimizer}
         for name, optimizer in optimizers.items():
             saved = getattr(model, name, None)
             if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict):
-                missing = {key: getattr(optimizer, key) for key in SETTINGS_SINCE_0_4 if key not in saved}
+                missing = {key: optimizer_setting(optimizer, key) for key in NEWER_SETTINGS if key not in saved}
                 setattr(model, name, {**saved, **missing})
         model._apply_loaded_settings(given)
         return model

@@ -39,14 +39,15 @@ OWN_SETTINGS = (
     "distributed",
 )
 
-# KFACOptimizer settings that zips of sb3_kfac 0.4.0 and before do not have
-SETTINGS_SINCE_0_4 = ("float32_eigh_dim", "eigh_async")
+# KFACOptimizer settings that older zips do not have: a loaded optimizer runs with what its state restored (float64
+# eigendecompositions; a param group without free_damping) or the constructor's default
+NEWER_SETTINGS = ("float32_eigh_dim", "eigh_async", "free_damping")
 
 # load()'s keywords that KFACAlgorithm._apply_loaded_settings writes into the loaded optimizers
 LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
 
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
-GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening")
+GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening", "free_damping")
 ATTRIBUTE_SETTINGS = (
     "stat_decay",
     "inv_update_freq",
@@ -168,3 +169,9 @@ def apply_kfac_settings(
     for key in ATTRIBUTE_SETTINGS:
         setattr(optimizer, key, merged[key])
     return merged
+
+
+def optimizer_setting(optimizer: KFACOptimizer, key: str) -> Any:
+    """The value of one of ``kfac_kwargs``' settings that ``optimizer`` runs with (in its param groups or as an
+    attribute)."""
+    return optimizer.param_groups[0].get(key) if key in GROUP_SETTINGS else getattr(optimizer, key)

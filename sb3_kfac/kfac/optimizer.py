@@ -79,6 +79,10 @@ class KFACOptimizer(Optimizer):
     :param free_curvature: the Fisher block of free parameters (``log_std``, ...): ``"exact"`` (the
         per-sample Fisher) or ``"damping"`` (none: their step is the gradient over λ + wd, what the TF K-FAC
         of the ACKTR code gives a parameter that feeds no matrix product)
+    :param free_damping: the damping λ_f ≥ 0 of the free parameters' blocks, in place of λ there: (F + λ_f + wd)⁻¹
+        with ``free_curvature="exact"``, 1 / (λ_f + wd) with ``"damping"``, where it alone sets how far the free
+        parameters move: a Gaussian's ``log σ`` has the exact block F = 2 per dimension, so λ_f = 0.2 steps it about
+        10 times as far as its exact block, and λ_f = λ = 0.01 about 200 times. None (the default): λ
     :param weight_decay_mode: ``"gradient"`` adds wd·θ to the gradient and wd to the damping; ``"damping"``
         adds wd to the damping only (the ACKTR code's convention: no L2 term in the loss)
     :param distributed: data-parallel training over ``torch.distributed``
@@ -105,6 +109,7 @@ class KFACOptimizer(Optimizer):
         dampening: float = 0.0,
         free_curvature: str = "exact",
         weight_decay_mode: str = "gradient",
+        free_damping: float | None = None,
         distributed: DataParallel | None = None,
     ) -> None:
         if not isinstance(model, nn.Module):
@@ -127,8 +132,15 @@ class KFACOptimizer(Optimizer):
         _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
         _check("free_curvature", free_curvature, free_curvature in FREE_CURVATURES, f"one of {FREE_CURVATURES}")
         _check("weight_decay_mode", weight_decay_mode, weight_decay_mode in WEIGHT_DECAY_MODES, f"one of {WEIGHT_DECAY_MODES}")
+        _check(
+            "free_damping",
+            free_damping,
+            free_damping is None or (_finite(free_damping) and free_damping >= 0),
+            "a finite float >= 0 or None",
+        )
         if free_curvature == "damping":
-            _check("damping", damping, damping + weight_decay > 0, "> 0 (or weight_decay > 0) with free_curvature='damping'")
+            name, value = ("damping", damping) if free_damping is None else ("free_damping", free_damping)
+            _check(name, value, value + weight_decay > 0, "> 0 (or weight_decay > 0) with free_curvature='damping'")
         trainable = [p for p in model.parameters() if p.requires_grad]
         if params is None:
             owned = trainable
@@ -143,7 +155,13 @@ class KFACOptimizer(Optimizer):
         if not owned:
             raise ValueError("KFACOptimizer: model has no trainable parameters (allowed: a model with at least one)")
         defaults = dict(
-            lr=lr, momentum=momentum, damping=damping, kl_clip=kl_clip, weight_decay=weight_decay, dampening=dampening
+            lr=lr,
+            momentum=momentum,
+            damping=damping,
+            kl_clip=kl_clip,
+            weight_decay=weight_decay,
+            dampening=dampening,
+            free_damping=free_damping,
         )
         super().__init__(owned, defaults)
         self.stat_decay = stat_decay
@@ -314,6 +332,8 @@ class KFACOptimizer(Optimizer):
         group = self.param_groups[0]
         weight_decay = group["weight_decay"]
         damping = group["damping"] + weight_decay
+        free_damping = group.get("free_damping")  # a state dict saved before the setting existed has none
+        free = damping if free_damping is None else free_damping + weight_decay
         gradient_decay = weight_decay if self.weight_decay_mode == "gradient" else 0.0
 
         blocks: list[tuple[LayerHelper, Tensor]] = []
@@ -334,13 +354,14 @@ class KFACOptimizer(Optimizer):
 
         directions = []
         for helper, grad in blocks:
+            block_damping = free if isinstance(helper, FreeParameterHelper) else damping
             if self._damping_only(helper):
-                directions.append(grad / damping)
+                directions.append(grad / block_damping)
                 continue
             a, g = self.factors[helper.name]
             a.to_(grad.device)
             g.to_(grad.device)
-            directions.append(precondition(grad, a, g, damping))
+            directions.append(precondition(grad, a, g, block_damping))
         # Σ⟨V, ∇⟩ over every block of this optimizer, free parameters included: the predicted KL of the step is ½η²Σ⟨V, ∇⟩.
         # It is finite exactly when every gradient and direction is (the factors are finite by construction),
         # so it doubles as the check that keeps a NaN or inf from ever reaching the parameters.
