@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from curves import Runs, at, kl_quartiles, std_share
+from curves import Runs, at, critic_and_std, kl_quartiles, std_share
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -246,7 +246,54 @@ SIXTH_ROUND = Round(
     ),
     facts=_damping_kl_split,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND)
+
+
+def _log_std_step_diagnosis(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """The critic's explained variance and the policy's std after 150k steps in the diagnoses of the critic and of
+    log_std's step (one seed each)."""
+    runs = {
+        "pposgd": PPOSGD,
+        "defaults": ("ppokfac", "default"),
+        "free": ("ppokfac", "free_damping_0.2"),
+        "critic25": ("ppokfac", "kfac_critic_25"),
+        "adam": ("ppokfac", "adam_critic"),
+    }
+    return {
+        f"{name}_{env.split('-')[0].lower()}": critic_and_std(DIAGNOSTICS / f"{algo}__{env}__{variant}__150k__s0.csv")
+        for name, (algo, variant) in runs.items()
+        for env in ("Hopper-v5", "Reacher-v5")
+    }
+
+
+SEVENTH_ROUND = Round(
+    "screen_log_std_step",
+    "seventh",
+    DEFAULTS_0_4,
+    "0.4.0 defaults",
+    "log_std's step",
+    (
+        "Under its exact Fisher block (F = 2 per dimension) the policy's std falls far more slowly than under PPOSGD's",
+        "Adam, and stepped by the damping alone (λ = 0.01, the report's code's: about 200 times as far) it falls",
+        "too fast: `log_std_damping` led 0.4.0's defaults at 250k steps on all three environments and ended below",
+        "them at 1M (the second stage). The diagnoses (one seed, 150k steps, `benchmarks/sweeps/diagnose_critic.yml`",
+        "and `diagnose_log_std_step.yml`; the critic's median explained variance on each new batch, the std and the",
+        "return at 150k) on Hopper: PPOSGD {pposgd_hopper}; 0.4.0's defaults {defaults_hopper}; log_std stepped by",
+        "its own damping λ_f = 0.2 (`free_curvature: damping`, `free_damping: 0.2`, about 10 times as far as its",
+        "exact block) {free_hopper}. On Reacher: PPOSGD {pposgd_reacher}; 0.4.0's defaults {defaults_reacher};",
+        "λ_f = 0.2 {free_reacher}: the critic's low explained variance there goes with the exploration noise of a",
+        "large std. A critic fitted harder did less: on Hopper, 25 K-FAC steps per batch {critic25_hopper}, Adam",
+        "{adam_hopper}; on Reacher, 25 K-FAC steps {critic25_reacher}, Adam {adam_reacher}. The changes",
+        "(`benchmarks/sweeps/ablation.yml`, group `screen_log_std_step`): log_std stepped by λ_f = 0.2 and by",
+        "λ_f = 0.5 (about 4 times as far as its exact block), over 0.4.0's defaults.",
+        "",
+        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
+        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
+        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
+        "above 0; otherwise none does.",
+    ),
+    facts=_log_std_step_diagnosis,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND)
 
 
 @dataclass(frozen=True)

@@ -186,6 +186,23 @@ def std_share(path: Path, updates: int) -> str:
     return f"{share:.2f} (std {float(rows[-1]['policy_std']):.2f} after them)"
 
 
+def critic_and_std(path: Path) -> str:
+    """A diagnosis run's critic and policy std, as text: the median over its updates (the first 5 left out, while the
+    critic starts) of the critic's explained variance on each new batch (its curve's ``explained_variance``), and the
+    policy's std and mean return at its end; where it cannot be read, why, in parentheses."""
+    if not path.is_file():
+        return "(no run)"
+    with open(path) as file:
+        rows = list(csv.DictReader(file))
+    if "explained_variance" not in (rows[0] if rows else {}):
+        return "(the run has no explained_variance column)"
+    if len(rows) <= 5:
+        return f"(the run has {len(rows)} updates)"
+    explained = float(np.median([float(r["explained_variance"]) for r in rows[5:]]))
+    end = rows[-1]
+    return f"EV {explained:.2f}, std {float(end['policy_std']):.2f}, return {float(end['mean_return']):.0f}"
+
+
 def train_time(runs: Runs, budget: int) -> float | None:
     """Mean over seeds of the seconds spent in train() up to the budget (None where a run did not record it)."""
     seconds = [float(np.interp(budget, t, s)) for t, s in runs.train_times if len(t)]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import importlib
 import json
+import re
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -404,6 +405,26 @@ def test_a_round_at_1m_steps_reads_its_runs_to_1m_and_stays_out_of_the_second_st
     assert "| annealed | 0.50 | 0.50 | 0.50 | 0.50 |" in fifth and "**annealed** goes on" in fifth
 
 
+def test_a_diagnosis_reads_the_critic_s_median_explained_variance_and_the_final_std(tmp_path):
+    path = tmp_path / "ppokfac__Hopper-v5__default__150k__s0.csv"
+    explained = [-0.5, 0.1, 0.2, 0.3, 0.4, 0.9, 0.6, 0.7]  # the first 5 left out: the median of 0.9, 0.6, 0.7
+    with open(path, "w", newline="") as file:
+        writer = csv.DictWriter(file, ["timesteps", "mean_return", "policy_std", "explained_variance"])
+        writer.writeheader()
+        for i, ev in enumerate(explained, start=1):
+            writer.writerow(
+                {"timesteps": 2048 * i, "mean_return": 100.0 * i, "policy_std": 1 - 0.01 * i, "explained_variance": ev}
+            )
+    assert curves.critic_and_std(path) == "EV 0.70, std 0.92, return 800"
+    assert curves.critic_and_std(tmp_path / "missing.csv") == "(no run)"
+    with open(path, "w", newline="") as file:
+        file.write("timesteps,mean_return,policy_std,explained_variance\n2048,1,0.9,0.5\n")
+    assert curves.critic_and_std(path) == "(the run has 1 updates)"
+    with open(path, "w", newline="") as file:  # a run from before the column
+        file.write("timesteps,mean_return,policy_std\n2048,1,0.9\n")
+    assert curves.critic_and_std(path) == "(the run has no explained_variance column)"
+
+
 def test_the_std_s_share_of_the_kl_sums_a_run_s_first_updates(tmp_path):
     path = tmp_path / "ppokfac__Reacher-v5__default__100k__s0.csv"
     rows = [(0.010, 0.001, 0.9), (0.020, 0.004, 0.8), (0.030, 0.010, 0.7), (0.5, 0.5, 0.1)]
@@ -424,20 +445,41 @@ def test_the_std_s_share_of_the_kl_sums_a_run_s_first_updates(tmp_path):
     assert curves.std_share(path, 1) == "(the run has no kl_std column)"
 
 
+def _diagnosis_runs(*sweeps: str) -> set[str]:
+    """The names of the runs of diagnosis sweeps."""
+    names = set()
+    for sweep in sweeps:
+        groups = yaml.safe_load((rounds.ROOT / "benchmarks" / "sweeps" / sweep).read_text())["groups"]
+        names |= {
+            f"{algo}__{env}__{variant}__{group['n_timesteps'] // 1000}k__s{seed}"
+            for group in groups.values()
+            for algo in group["algos"]
+            for env in group["envs"]
+            for variant in group.get("variants", {"default": {}})
+            for seed in group["seeds"]
+        }
+    return names
+
+
 def test_the_sixth_round_quotes_the_kl_split_diagnosis_s_runs(monkeypatch):
-    groups = yaml.safe_load((rounds.ROOT / "benchmarks" / "sweeps" / "diagnose_kl_split.yml").read_text())["groups"]
-    names = {
-        f"{algo}__{env}__{variant}__{group['n_timesteps'] // 1000}k__s{seed}"
-        for group in groups.values()
-        for algo in group["algos"]
-        for env in group["envs"]
-        for variant in group.get("variants", {"default": {}})
-        for seed in group["seeds"]
-    }
     read: list[str] = []
     monkeypatch.setattr(rounds, "std_share", lambda path, updates: read.append(path.stem) or "x")
     rounds.SIXTH_ROUND.facts({})
-    assert sorted(read) == sorted(names)
+    assert sorted(read) == sorted(_diagnosis_runs("diagnose_kl_split.yml"))
+
+
+def test_the_seventh_round_quotes_runs_of_its_two_diagnoses(monkeypatch):
+    read: list[str] = []
+    monkeypatch.setattr(rounds, "critic_and_std", lambda path: read.append(path.stem) or "x")
+    rounds.SEVENTH_ROUND.facts({})
+    assert len(read) == len(set(read)) == 10
+    assert set(read) <= _diagnosis_runs("diagnose_critic.yml", "diagnose_log_std_step.yml")
+
+
+@pytest.mark.parametrize("round_", rounds.ROUNDS, ids=lambda r: r.ordinal)
+def test_every_figure_a_round_s_intro_quotes_is_read_from_the_runs(round_):
+    quoted = {name for line in round_.intro for name in re.findall(r"\{(\w+)\}", line)} - {"budget"}
+    assert quoted <= set(round_.facts({}))
 
 
 @pytest.mark.parametrize(

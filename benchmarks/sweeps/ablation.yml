@@ -269,6 +269,31 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {damping: 1.0}
+  # The seventh round: log_std stepped by its own damping λ_f (`free_curvature: damping`, `free_damping`), 0.2 and 0.5
+  # (about 10 and 4 times as far as its exact block, where the report's code's λ = 0.01 steps it about 200 times as
+  # far), over 0.4.0's defaults. In one-seed diagnoses at 150k steps (benchmarks/sweeps/diagnose_log_std_step.yml) λ_f
+  # 0.2 brought the std's fall near PPOSGD's on Hopper and Reacher. Tested against the first 500k steps of 0.4.0's
+  # 1M-step runs; the rule, fixed before the round's runs: as the third round's (docs/ablation.md, "The seventh
+  # round").
+  screen_log_std_step:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.01+free_damping_0.2:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+      kfac_critic_5+delta_0.01+free_damping_0.5:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.5}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
