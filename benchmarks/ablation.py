@@ -148,9 +148,10 @@ def final_section(
         "evaluations of their mean over those seeds, 10 episodes of the deterministic policy every 10k steps (theirs:",
         "every 5k). A rough scale, not a test: the versions and the seeds differ.",
         "",
-        "`kfac_critic_5+delta_0.01+damping_1` (group `screen_acktr_damping`, seeds 0–2): the actor's damping 1.0",
-        "instead of 0.01, PPOKFAC's sixth round's choice, whose gain at 500k steps was largest on Reacher, where ACKTR",
-        "is furthest below the published figure. ACKTR is judged at 1M steps, so its screen runs there.",
+        "`kfac_critic_5+delta_0.01+free_damping_0.2` (group `screen_acktr_log_std_step`, seeds 0–2): `log_std`",
+        "stepped by its own damping 0.2, about 10 times as far as its exact block and a twentieth of the damping",
+        "alone's step, the seventh round's first change. ACKTR takes one step per batch, so under its exact block its",
+        "std falls more slowly still than PPOKFAC's. ACKTR is judged at 1M steps, so its screen runs there.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)

@@ -69,15 +69,15 @@ ACKTR_LOG_STD = AcktrRule(
     "the exact block's runs",
     "`log_std` by its exact block",
 )
-# the actor's damping 0.01 (ACKTR's default) against 1.0 (PPOKFAC's sixth round's choice)
-ACKTR_DAMPING = AcktrRule(
+# log_std by its exact block (ACKTR's default) against stepped by its own damping 0.2 (the seventh round's first change)
+ACKTR_LOG_STD_STEP = AcktrRule(
     "kfac_critic_5+delta_0.01",
-    "kfac_critic_5+delta_0.01+damping_1",
-    "damping 0.01 and 1.0",
-    "the damping 1.0 runs",
-    "damping 1.0",
+    "kfac_critic_5+delta_0.01+free_damping_0.2",
+    "`log_std` by its exact block and by its own damping 0.2",
+    "the runs of the latter",
+    "`log_std` by its own damping 0.2",
 )
-ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_DAMPING)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP)
 
 
 @dataclass(frozen=True)

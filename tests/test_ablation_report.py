@@ -239,11 +239,11 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     assert "no change goes on" in out.read_text()
 
 
-@pytest.mark.parametrize("rule", ["log_std", "damping"])
+@pytest.mark.parametrize("rule", ["log_std", "log_std_step"])
 def test_an_acktr_rule_takes_the_challenger_where_its_mean_auc_is_higher_on_more_environments(tmp_path, rule):
     results = tmp_path / "runs"
     results.mkdir()
-    chosen = rounds.ACKTR_LOG_STD if rule == "log_std" else rounds.ACKTR_DAMPING
+    chosen = rounds.ACKTR_LOG_STD if rule == "log_std" else rounds.ACKTR_LOG_STD_STEP
     incumbent, challenger = chosen.incumbent, chosen.challenger
     levels = {"Hopper-v5": (2000, 2500), "Reacher-v5": (-8.0, -5.0), "InvertedDoublePendulum-v5": (9000, 1000)}
     for env, (with_incumbent, with_challenger) in levels.items():

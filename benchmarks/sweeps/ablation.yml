@@ -336,24 +336,26 @@ groups:
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants: *candidate_exact
-  # ACKTR with the actor's damping 1.0, PPOKFAC's sixth round's choice at 500k steps (its screen's gain was largest on
-  # Reacher, where ACKTR is furthest below the published figure), against ACKTR's defaults (final_acktr_log_std_exact's
-  # runs). ACKTR is judged at 1M steps, so its screen runs there. The rule, written down before these runs: ACKTR's
-  # default damping becomes 1.0 if its mean AUC over 1M steps is higher on more of the three environments
-  # (docs/ablation.md, "ACKTR against the published ACKTR"). Reacher first: the one where a gain is expected.
-  screen_acktr_damping:
+  # ACKTR with log_std stepped by its own damping λ_f = 0.2 (`free_curvature: damping`, `free_damping: 0.2`: about 10
+  # times as far as its exact block, a twentieth of the report's code's step), the seventh round's first change: ACKTR
+  # takes one step per batch, so under its exact block its std falls more slowly still than PPOKFAC's, and stepped by
+  # the damping alone (λ = 0.01) it collapsed on InvertedDoublePendulum (final_acktr). Against ACKTR's defaults
+  # (final_acktr_log_std_exact's runs). ACKTR is judged at 1M steps, so its screen runs there. The rule, written down
+  # before these runs: ACKTR's default becomes λ_f = 0.2 if its mean AUC over 1M steps is higher on more of the three
+  # environments (docs/ablation.md, "ACKTR against the published ACKTR").
+  screen_acktr_log_std_step:
     algos: [acktr]
     base: {acktr: *report}
     envs: [Reacher-v5, InvertedDoublePendulum-v5, Hopper-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
     variants:
-      kfac_critic_5+delta_0.01+damping_1:
+      kfac_critic_5+delta_0.01+free_damping_0.2:
         critic_fit: kfac
         critic_kfac_kwargs: {weight_decay_mode: damping}
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
-        kfac_kwargs: {damping: 1.0}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
   # the published ACKTR"). ACKTR's rules stay on seeds 0-2.
