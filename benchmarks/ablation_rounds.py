@@ -129,6 +129,15 @@ THIRD_ROUND = Round(
 )
 
 
+# how the later rounds over 0.4.0's defaults are tested and decided, as the third round is
+_RULE_AS_THE_THIRD_ROUND = (
+    "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
+    "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
+    "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
+    "above 0; otherwise none does.",
+)
+
+
 def _reacher_kl(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
     """The quartiles of the KL per update between 200k and 500k steps on Reacher that motivated δ 0.04: PPOSGD's and
     δ 0.02's."""
@@ -239,10 +248,7 @@ SIXTH_ROUND = Round(
         "the actor's K-FAC damping (0.01, the report's code's) at 0.1 (the critic's, and sb3-contrib TRPO's",
         "conjugate-gradient damping) and at 1.0, over 0.4.0's defaults.",
         "",
-        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
-        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
-        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
-        "above 0; otherwise none does.",
+        *_RULE_AS_THE_THIRD_ROUND,
     ),
     facts=_damping_kl_split,
 )
@@ -286,10 +292,7 @@ SEVENTH_ROUND = Round(
         "(`benchmarks/sweeps/ablation.yml`, group `screen_log_std_step`): log_std stepped by λ_f = 0.2 and by",
         "λ_f = 0.5 (about 4 times as far as its exact block), over 0.4.0's defaults.",
         "",
-        "Each is tested against the first {budget} steps of 0.4.0's 1M-step runs (every seed they have), a family of",
-        "its own, as the third round. **The rule** (fixed before the round's runs): the change with the largest mean",
-        "over the three environments of ΔAUC / |PPOSGD's AUC| goes on to the 1M-step, 5-seed stage, if that mean is",
-        "above 0; otherwise none does.",
+        *_RULE_AS_THE_THIRD_ROUND,
     ),
     facts=_log_std_step_diagnosis,
 )

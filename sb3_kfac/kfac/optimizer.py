@@ -343,12 +343,13 @@ class KFACOptimizer(Optimizer):
                 blocks.append((helper, grad))
         if not blocks:
             return None
+        curved = [h for h, _ in blocks if not self._damping_only(h)]
         # a block whose every recording so far was rejected as non-finite has no curvature to step with yet
-        missing = [h.name for h, _ in blocks if not self._damping_only(h) and self.factors[h.name][1].value is None]
+        missing = [h.name for h in curved if self.factors[h.name][1].value is None]
         if missing:
             self._skip(f"no finite curvature recorded yet for '{missing[0]}': its statistics were non-finite")
             return None
-        if not self._refresh_eigenbases([h for h, _ in blocks if not self._damping_only(h)]):
+        if not self._refresh_eigenbases(curved):
             self._skip("no eigendecomposition available yet")
             return None
 
