@@ -253,12 +253,10 @@ def stage_section(
         "",
     ]
     for variant in chosen:
-        found = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
-        runs = {env: (mine, base) for env, (mine, base) in found.items() if mine is not None and base is not None}
-        if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
+        ahead = stage_outcome(settings, variant, budget)
+        if ahead is None:
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
-        ahead = ahead_on(runs, budget)
         chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
         lines += [
             f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
@@ -266,6 +264,67 @@ def stage_section(
             "",
         ]
     return lines
+
+
+def stage_outcome(settings: dict[tuple[str, str, str], Runs], variant: str, budget: int) -> list[str] | None:
+    """The environments where a stage's candidate's mean AUC is above 0.4.0's defaults' (its rule counts them),
+    or None while either has fewer than 5 seeds on some environment."""
+    found = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
+    runs = {env: (mine, base) for env, (mine, base) in found.items() if mine is not None and base is not None}
+    if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
+        return None
+    return ahead_on(runs, budget)  # type: ignore[arg-type]
+
+
+def defaults_section(
+    settings: dict[tuple[str, str, str], Runs], stages: Sequence[tuple[Stage, set[str]]], budget: int
+) -> list[str]:
+    """Every stage's outcome, and the rule between stages whose candidates both win theirs."""
+    lines = [
+        "## PPOKFAC's default, from the stages",
+        "",
+        "Each stage's rule sets its candidate against 0.4.0's defaults alone. **The rule between stages** (fixed on",
+        "2026-12-17, before the sixth round's Reacher runs and the seventh round's 1M stage): if the candidates of more",
+        "than one stage win their rules, PPOKFAC's default becomes the one with the largest mean over the three",
+        "environments of ΔAUC / |PPOSGD's AUC| over 1M steps against 0.4.0's defaults, the measure each round ranks by.",
+        "",
+        "| stage | candidate | ahead of 0.4.0's defaults on | ΔAUC / PPOSGD's, mean | its rule |",
+        "|---|---|---|---|---|",
+    ]
+    winners: dict[str, float] = {}
+    waiting = 0
+    for stage, chosen in stages:
+        for variant in sorted(chosen):
+            ahead = stage_outcome(settings, variant, budget)
+            if ahead is None or any((*PPOSGD, env) not in settings for env in ENVS):
+                lines.append(f"| {stage.group} | `{variant}` | *(waiting for {FINAL_SEEDS} seeds)* | | |")
+                waiting += 1
+                continue
+            change = float(
+                np.mean(
+                    [
+                        relative_change(
+                            per_seed(settings[("ppokfac", variant, env)], budget, "auc").mean(),
+                            per_seed(settings[(*DEFAULTS_0_4, env)], budget, "auc").mean(),
+                            per_seed(settings[(*PPOSGD, env)], budget, "auc").mean(),
+                        )
+                        for env in ENVS
+                    ]
+                )
+            )
+            wins = len(ahead) * 2 > len(ENVS)
+            if wins:
+                winners[variant] = change
+            verdict = "wins" if wins else "loses"
+            lines.append(
+                f"| {stage.group} | `{variant}` | {len(ahead)} of {len(ENVS)} ({', '.join(ahead) or 'none'}) "
+                f"| {change:.2f} | {verdict} |"
+            )
+    so_far = f" so far ({waiting} candidate(s) wait for runs)" if waiting else ""
+    if winners:
+        best = max(winners, key=lambda v: winners[v])
+        return lines + ["", f"By the rules, PPOKFAC's default is **`{best}`**{so_far}.", ""]
+    return lines + ["", f"No decided candidate wins: PPOKFAC's default stays **`{DEFAULTS_0_4[1]}`**{so_far}.", ""]
 
 
 def write_page(
@@ -387,6 +446,8 @@ def write_page(
         lines += pending.pop(round_, [])
     for section in pending.values():
         lines += section
+    if final is not None and stages:
+        lines += defaults_section(final, stages, FINAL_BUDGET)
     lines += [
         "## How to replicate",
         "",

@@ -319,7 +319,8 @@ class Stage:
 THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one between ACKTR's two `log_std` settings")
 FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
 SIXTH_STAGE = Stage("final_damping", SIXTH_ROUND, "damping", "the third round's 1M stage")
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE)
+SEVENTH_STAGE = Stage("final_log_std_step", SEVENTH_ROUND, "log_std_step", "the third round's 1M stage")
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

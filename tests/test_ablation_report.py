@@ -484,8 +484,12 @@ def test_every_figure_a_round_s_intro_quotes_is_read_from_the_runs(round_):
 
 @pytest.mark.parametrize(
     ("stage", "next_heading"),
-    [(rounds.FOURTH_STAGE, "## The fifth round:"), (rounds.SIXTH_STAGE, "## How to replicate")],
-    ids=["fourth", "sixth"],
+    [
+        (rounds.FOURTH_STAGE, "## The fifth round:"),
+        (rounds.SIXTH_STAGE, "## PPOKFAC's default, from the stages"),
+        (rounds.SEVENTH_STAGE, "## PPOKFAC's default, from the stages"),
+    ],
+    ids=["fourth", "sixth", "seventh"],
 )
 def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"
@@ -517,3 +521,46 @@ def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(
     assert (tmp_path / "ablation" / f"{stage.figures}_hopper.png").is_file()
     # no runs named for the other stages: no sections of theirs
     assert [line for line in page.splitlines() if line.startswith("## ") and "round at 1M" in line] == [f"{heading} × 5 seeds"]
+
+
+def test_of_two_stages_whose_candidates_win_the_default_is_the_one_with_the_larger_mean_relative_change(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    # per environment (Reacher, Hopper, HalfCheetah): "broad" is ahead on all three, "narrow" on two of them by more,
+    # "behind" on none; PPOSGD 2000 and 0.4.0's defaults 1000 everywhere
+    levels = {"broad": (1500, 1500, 1500), "narrow": (3000, 1100, 900), "behind": (900, 900, 900)}
+    for i, env in enumerate(rounds.ENVS):
+        for seed in range(5):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
+            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, 1000 + seed)
+            for variant, level in levels.items():
+                write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
+    settings = ablation.load(results, 1_000_000)
+
+    def mean_change(variant: str) -> float:  # (AUC − 0.4.0's) / |PPOSGD's|, averaged over the environments, by hand
+        auc = {
+            (v, env): np.mean(curves.per_seed(settings[(a, v, env)], 1_000_000, "auc"))
+            for a, v in (("ppokfac", variant), rounds.DEFAULTS_0_4, rounds.PPOSGD)
+            for env in rounds.ENVS
+        }
+        return float(
+            np.mean([(auc[(variant, e)] - auc[(rounds.DEFAULTS_0_4[1], e)]) / auc[("default", e)] for e in rounds.ENVS])
+        )
+
+    assert mean_change("narrow") > mean_change("broad") > 0
+    out = tmp_path / "ablation.md"
+    stages = [(rounds.SIXTH_STAGE, {"broad"}), (rounds.FOURTH_STAGE, {"narrow"}), (rounds.THIRD_STAGE, {"behind"})]
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
+    section = out.read_text().split("## PPOKFAC's default, from the stages")[1].split("## How to replicate")[0]
+    rows = {line.split(" | ")[1]: line for line in section.splitlines() if line.startswith("| final")}
+    assert "3 of 3" in rows["`broad`"] and f"| {mean_change('broad'):.2f} | wins |" in rows["`broad`"]
+    assert "2 of 3 (Reacher-v5, Hopper-v5)" in rows["`narrow`"] and rows["`narrow`"].endswith("| wins |")
+    assert "0 of 3 (none)" in rows["`behind`"] and rows["`behind`"].endswith("| loses |")
+    assert "PPOKFAC's default is **`narrow`**" in section
+    # without the narrow candidate's Hopper seed 4, its stage waits and the broad one is the default so far
+    for suffix in (".json", ".csv"):
+        (results / f"ppokfac__Hopper-v5__narrow__1000k__s4{suffix}").unlink()
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
+    section = out.read_text().split("## PPOKFAC's default, from the stages")[1]
+    assert "*(waiting for 5 seeds)*" in section and "PPOKFAC's default is **`broad`**" in section
