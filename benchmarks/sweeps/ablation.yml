@@ -294,6 +294,24 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.5}
+  # The seventh round's choice at 1M steps x 5 seeds (docs/ablation.md, "The seventh round's outcome"), against PPOSGD
+  # and 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
+  # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
+  # three environments; otherwise 0.4.0's defaults stay. Where the candidates of several stages win, the rule between
+  # stages decides (docs/ablation.md, "PPOKFAC's default, from the stages"). Hopper first: the round's weakest.
+  final_log_std_step:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.01+free_damping_0.2:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
