@@ -260,7 +260,8 @@ def stage_section(
         chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
         lines += [
             f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
-            f" ({', '.join(ahead) or 'none'}): by the rule, PPOKFAC's default is **`{chosen_default}`**.",
+            f" ({', '.join(ahead) or 'none'}): by this stage's rule, PPOKFAC's default is **`{chosen_default}`**"
+            " (where the stages' rules differ, the rule between stages decides: \"PPOKFAC's default, from the stages\").",
             "",
         ]
     return lines
@@ -284,45 +285,52 @@ def defaults_section(
         "## PPOKFAC's default, from the stages",
         "",
         "Each stage's rule sets its candidate against 0.4.0's defaults alone. **The rule between stages** (fixed on",
-        "2026-12-17, before the sixth round's Reacher runs and the seventh round's 1M stage): if the candidates of more",
-        "than one stage win their rules, PPOKFAC's default becomes the one with the largest mean over the three",
-        "environments of ΔAUC / |PPOSGD's AUC| over 1M steps against 0.4.0's defaults, the measure each round ranks by.",
+        "2026-12-17, when the sixth round's stage had its Hopper runs and 3 seeds of HalfCheetah, and before its Reacher",
+        "runs and the seventh round's stage): if the candidates of more than one stage win their rules, PPOKFAC's default",
+        "becomes the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps",
+        "against 0.4.0's defaults, the measure each round ranks by (PPOSGD's runs: the second stage's, 5 seeds; a tie:",
+        "the earlier stage's).",
         "",
         "| stage | candidate | ahead of 0.4.0's defaults on | ΔAUC / PPOSGD's, mean | its rule |",
         "|---|---|---|---|---|",
     ]
     winners: dict[str, float] = {}
     waiting = 0
+    seen: set[str] = set()
+    pposgd_ready = all((*PPOSGD, env) in settings and settings[(*PPOSGD, env)].n >= FINAL_SEEDS for env in ENVS)
     for stage, chosen in stages:
-        for variant in sorted(chosen):
+        for variant in sorted(chosen - seen):
+            seen.add(variant)
             ahead = stage_outcome(settings, variant, budget)
-            if ahead is None or any((*PPOSGD, env) not in settings for env in ENVS):
+            if ahead is None:
                 lines.append(f"| {stage.group} | `{variant}` | *(waiting for {FINAL_SEEDS} seeds)* | | |")
+                waiting += 1
+                continue
+            wins = len(ahead) * 2 > len(ENVS)
+            where = f"{len(ahead)} of {len(ENVS)} ({', '.join(ahead) or 'none'})"
+            if not pposgd_ready:
+                lines.append(f"| {stage.group} | `{variant}` | {where} | *(PPOSGD: fewer than {FINAL_SEEDS} seeds)* | |")
                 waiting += 1
                 continue
             change = float(
                 np.mean(
                     [
                         relative_change(
-                            per_seed(settings[("ppokfac", variant, env)], budget, "auc").mean(),
-                            per_seed(settings[(*DEFAULTS_0_4, env)], budget, "auc").mean(),
-                            per_seed(settings[(*PPOSGD, env)], budget, "auc").mean(),
+                            *(
+                                per_seed(settings[(*key, env)], budget, "auc").mean()
+                                for key in (("ppokfac", variant), DEFAULTS_0_4, PPOSGD)
+                            )
                         )
                         for env in ENVS
                     ]
                 )
             )
-            wins = len(ahead) * 2 > len(ENVS)
-            if wins:
+            if wins and math.isfinite(change):
                 winners[variant] = change
-            verdict = "wins" if wins else "loses"
-            lines.append(
-                f"| {stage.group} | `{variant}` | {len(ahead)} of {len(ENVS)} ({', '.join(ahead) or 'none'}) "
-                f"| {change:.2f} | {verdict} |"
-            )
+            lines.append(f"| {stage.group} | `{variant}` | {where} | {change:.2f} | {'wins' if wins else 'loses'} |")
     so_far = f" so far ({waiting} candidate(s) wait for runs)" if waiting else ""
     if winners:
-        best = max(winners, key=lambda v: winners[v])
+        best = max(winners, key=lambda v: winners[v])  # the first of equals: the earlier stage's
         return lines + ["", f"By the rules, PPOKFAC's default is **`{best}`**{so_far}.", ""]
     return lines + ["", f"No decided candidate wins: PPOKFAC's default stays **`{DEFAULTS_0_4[1]}`**{so_far}.", ""]
 

@@ -319,7 +319,7 @@ def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=[(rounds.THIRD_STAGE, {"choice"})])
     outcome = out.read_text().split("### The rule's outcome")[1]
-    assert f"on 1 of 3 environments (HalfCheetah-v5): by the rule, PPOKFAC's default is **`{baseline}`**" in outcome
+    assert f"on 1 of 3 environments (HalfCheetah-v5): by this stage's rule, PPOKFAC's default is **`{baseline}`**" in outcome
     # a seed short: no outcome
     for suffix in (".json", ".csv"):
         (results / f"ppokfac__Hopper-v5__choice__1000k__s4{suffix}").unlink()
@@ -523,16 +523,23 @@ def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(
     assert [line for line in page.splitlines() if line.startswith("## ") and "round at 1M" in line] == [f"{heading} × 5 seeds"]
 
 
-def test_of_two_stages_whose_candidates_win_the_default_is_the_one_with_the_larger_mean_relative_change(tmp_path):
+def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_mean_relative_change(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    # per environment (Reacher, Hopper, HalfCheetah): "broad" is ahead on all three, "narrow" on two of them by more,
-    # "behind" on none; PPOSGD 2000 and 0.4.0's defaults 1000 everywhere
-    levels = {"broad": (1500, 1500, 1500), "narrow": (3000, 1100, 900), "behind": (900, 900, 900)}
+    # levels per environment (Reacher, Hopper, HalfCheetah). PPOSGD's differ by environment and one is negative, so that
+    # ΔAUC / |PPOSGD's AUC| ranks "broad" first, where plain ΔAUC, the gap closed, or the ratio without abs() would
+    # rank "narrow" first; and "broad" is neither the first nor the last stage's
+    pposgd, defaults = (-200, 4000, 1000), (-1000, 1000, 500)
+    levels = {
+        "narrow": (-1100, 3000, 900),  # ahead on Hopper and HalfCheetah
+        "broad": (-800, 1400, 700),  # ahead on all three
+        "third": (-950, 1100, 400),  # ahead on Reacher and Hopper
+        "behind": (-1100, 900, 400),
+    }
     for i, env in enumerate(rounds.ENVS):
         for seed in range(5):
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + seed)
-            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, 1000 + seed)
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, pposgd[i] + seed)
+            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, defaults[i] + seed)
             for variant, level in levels.items():
                 write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
     settings = ablation.load(results, 1_000_000)
@@ -543,24 +550,38 @@ def test_of_two_stages_whose_candidates_win_the_default_is_the_one_with_the_larg
             for a, v in (("ppokfac", variant), rounds.DEFAULTS_0_4, rounds.PPOSGD)
             for env in rounds.ENVS
         }
-        return float(
-            np.mean([(auc[(variant, e)] - auc[(rounds.DEFAULTS_0_4[1], e)]) / auc[("default", e)] for e in rounds.ENVS])
-        )
+        base, reference = rounds.DEFAULTS_0_4[1], rounds.PPOSGD[1]
+        return float(np.mean([(auc[(variant, e)] - auc[(base, e)]) / abs(auc[(reference, e)]) for e in rounds.ENVS]))
 
-    assert mean_change("narrow") > mean_change("broad") > 0
+    assert mean_change("broad") > mean_change("narrow") > mean_change("third") > 0
     out = tmp_path / "ablation.md"
-    stages = [(rounds.SIXTH_STAGE, {"broad"}), (rounds.FOURTH_STAGE, {"narrow"}), (rounds.THIRD_STAGE, {"behind"})]
+    stages = [
+        (rounds.FOURTH_STAGE, {"narrow"}),
+        (rounds.SIXTH_STAGE, {"broad"}),
+        (rounds.SEVENTH_STAGE, {"third"}),
+        (rounds.THIRD_STAGE, {"behind"}),
+    ]
     ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
     section = out.read_text().split("## PPOKFAC's default, from the stages")[1].split("## How to replicate")[0]
     rows = {line.split(" | ")[1]: line for line in section.splitlines() if line.startswith("| final")}
     assert "3 of 3" in rows["`broad`"] and f"| {mean_change('broad'):.2f} | wins |" in rows["`broad`"]
-    assert "2 of 3 (Reacher-v5, Hopper-v5)" in rows["`narrow`"] and rows["`narrow`"].endswith("| wins |")
+    assert "2 of 3 (Hopper-v5, HalfCheetah-v5)" in rows["`narrow`"] and rows["`narrow`"].endswith("| wins |")
+    assert "2 of 3 (Reacher-v5, Hopper-v5)" in rows["`third`"] and rows["`third`"].endswith("| wins |")
     assert "0 of 3 (none)" in rows["`behind`"] and rows["`behind`"].endswith("| loses |")
-    assert "PPOKFAC's default is **`narrow`**" in section
-    # without the narrow candidate's Hopper seed 4, its stage waits and the broad one is the default so far
+    assert "PPOKFAC's default is **`broad`**." in section
+    # without the broad candidate's Hopper seed 4 its stage waits: of the decided, the narrow one is the default so far
     for suffix in (".json", ".csv"):
-        (results / f"ppokfac__Hopper-v5__narrow__1000k__s4{suffix}").unlink()
+        (results / f"ppokfac__Hopper-v5__broad__1000k__s4{suffix}").unlink()
     settings = ablation.load(results, 1_000_000)
     ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
     section = out.read_text().split("## PPOKFAC's default, from the stages")[1]
-    assert "*(waiting for 5 seeds)*" in section and "PPOKFAC's default is **`broad`**" in section
+    assert "*(waiting for 5 seeds)*" in section
+    assert "PPOKFAC's default is **`narrow`** so far (1 candidate(s) wait for runs)." in section
+    # PPOSGD a seed short: no candidate is ranked, and 0.4.0's defaults stay
+    for suffix in (".json", ".csv"):
+        (results / f"pposgd__Reacher-v5__default__1000k__s4{suffix}").unlink()
+    settings = ablation.load(results, 1_000_000)
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
+    section = out.read_text().split("## PPOKFAC's default, from the stages")[1]
+    assert section.count("*(PPOSGD: fewer than 5 seeds)*") == 3
+    assert f"stays **`{rounds.DEFAULTS_0_4[1]}`** so far (4 candidate(s) wait for runs)" in section
