@@ -257,7 +257,7 @@ def stage_section(
         if ahead is None:
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
-        chosen_default = variant if len(ahead) * 2 > len(ENVS) else DEFAULTS_0_4[1]
+        chosen_default = variant if _wins(ahead) else DEFAULTS_0_4[1]
         lines += [
             f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
             f" ({', '.join(ahead) or 'none'}): by this stage's rule, PPOKFAC's default is **`{chosen_default}`**"
@@ -275,6 +275,11 @@ def stage_outcome(settings: dict[tuple[str, str, str], Runs], variant: str, budg
     if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
         return None
     return ahead_on(runs, budget)  # type: ignore[arg-type]
+
+
+def _wins(ahead: list[str]) -> bool:
+    """A stage's rule: its candidate is ahead of 0.4.0's defaults on more than half of the environments."""
+    return len(ahead) * 2 > len(ENVS)
 
 
 def defaults_section(
@@ -306,7 +311,7 @@ def defaults_section(
                 lines.append(f"| {stage.group} | `{variant}` | *(waiting for {FINAL_SEEDS} seeds)* | | |")
                 waiting += 1
                 continue
-            wins = len(ahead) * 2 > len(ENVS)
+            wins = _wins(ahead)
             where = f"{len(ahead)} of {len(ENVS)} ({', '.join(ahead) or 'none'})"
             if not pposgd_ready:
                 lines.append(f"| {stage.group} | `{variant}` | {where} | *(PPOSGD: fewer than {FINAL_SEEDS} seeds)* | |")

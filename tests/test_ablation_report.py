@@ -569,19 +569,19 @@ def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_
     assert "2 of 3 (Reacher-v5, Hopper-v5)" in rows["`third`"] and rows["`third`"].endswith("| wins |")
     assert "0 of 3 (none)" in rows["`behind`"] and rows["`behind`"].endswith("| loses |")
     assert "PPOKFAC's default is **`broad`**." in section
+
+    def section_without(run: str) -> str:  # the section once ``run``'s files are gone
+        for suffix in (".json", ".csv"):
+            (results / f"{run}__1000k__s4{suffix}").unlink()
+        settings = ablation.load(results, 1_000_000)
+        ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
+        return out.read_text().split("## PPOKFAC's default, from the stages")[1]
+
     # without the broad candidate's Hopper seed 4 its stage waits: of the decided, the narrow one is the default so far
-    for suffix in (".json", ".csv"):
-        (results / f"ppokfac__Hopper-v5__broad__1000k__s4{suffix}").unlink()
-    settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
-    section = out.read_text().split("## PPOKFAC's default, from the stages")[1]
+    section = section_without("ppokfac__Hopper-v5__broad")
     assert "*(waiting for 5 seeds)*" in section
     assert "PPOKFAC's default is **`narrow`** so far (1 candidate(s) wait for runs)." in section
     # PPOSGD a seed short: no candidate is ranked, and 0.4.0's defaults stay
-    for suffix in (".json", ".csv"):
-        (results / f"pposgd__Reacher-v5__default__1000k__s4{suffix}").unlink()
-    settings = ablation.load(results, 1_000_000)
-    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
-    section = out.read_text().split("## PPOKFAC's default, from the stages")[1]
+    section = section_without("pposgd__Reacher-v5__default")
     assert section.count("*(PPOSGD: fewer than 5 seeds)*") == 3
     assert f"stays **`{rounds.DEFAULTS_0_4[1]}`** so far (4 candidate(s) wait for runs)" in section
