@@ -40,11 +40,17 @@ def _training_return(model: OnPolicyAlgorithm) -> float:
     return float(np.mean([episode["r"] for episode in model.ep_info_buffer or ()]))
 
 
-def threshold_case(env_id: str, budget: int) -> Case:
-    """test_reaches_the_return_threshold: 1024 steps per update."""
+def threshold_case(env_id: str, budget: int | None = None) -> Case:
+    """test_reaches_the_return_threshold: 8 environments × 128 steps per update, 40960 steps (PPOSGD 20480).
+
+    :param env_id: the environment
+    :param budget: steps in place of the test's
+    """
 
     def run(algo: type[OnPolicyAlgorithm], seed: int, kwargs: dict[str, Any]) -> float:
-        return _training_return(algo("MlpPolicy", env_id, n_steps=1024, seed=seed, **kwargs).learn(budget))
+        env = make_vec_env(env_id, n_envs=8, seed=seed)
+        steps = budget or (20480 if algo is PPOSGD else 40960)
+        return _training_return(algo("MlpPolicy", env, n_steps=128, seed=seed, **kwargs).learn(steps))
 
     return run
 
@@ -80,8 +86,8 @@ def pendulum(algo: type[OnPolicyAlgorithm], seed: int, kwargs: dict[str, Any]) -
 
 
 CASES: dict[str, Case] = {
-    "cartpole": threshold_case("CartPole-v1", 40960),
-    "inverted_pendulum": threshold_case("InvertedPendulum-v5", 40960),
+    "cartpole": threshold_case("CartPole-v1"),
+    "inverted_pendulum": threshold_case("InvertedPendulum-v5"),
     "identity_discrete": identity_case("discrete"),
     "identity_box": identity_case("box"),
     "cartpole_short": cartpole_short,

@@ -2,10 +2,11 @@
 # The rl-zoo3 command lines for sb3_kfac's algorithms (pip install -e ".[zoo]").
 # `sb3-kfac` is rl-zoo3's train/enjoy with ppokfac, acktr and pposgd registered and their hyperparameters
 # packaged (sb3_kfac/zoo/hyperparams/*.yml); `python -m sb3_kfac.zoo` is the same. Every rl-zoo3 option works.
-# TIMESTEPS and TRIALS shorten the runs (the tests run this file with tiny values).
+# TIMESTEPS, TRIALS and SEEDS shorten the runs (the tests run this file with tiny values).
 set -euo pipefail
 TIMESTEPS=${TIMESTEPS:-1000000}
 TRIALS=${TRIALS:-50}
+SEEDS=${SEEDS:-"0 1"}
 
 # PPOKFAC on Hopper-v5 with the report's settings: progress bar, TensorBoard logs in runs/, the model in logs/
 sb3-kfac train --algo ppokfac --env Hopper-v5 -n "$TIMESTEPS" --seed 0 --progress -tb runs/
@@ -14,7 +15,7 @@ sb3-kfac enjoy --algo ppokfac --env Hopper-v5 -f logs/ --no-render -n 1000
 
 # ACKTR and PPOSGD, two seeds, checkpoints every 100k steps, evaluation every 50k
 for algo in acktr pposgd; do
-  for seed in 0 1; do
+  for seed in $SEEDS; do
     sb3-kfac train --algo "$algo" --env HalfCheetah-v5 -n "$TIMESTEPS" --seed "$seed" --save-freq 100000 --eval-freq 50000
   done
 done

@@ -573,9 +573,7 @@ def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_
     def section_without(run: str) -> str:  # the section once ``run``'s files are gone
         for suffix in (".json", ".csv"):
             (results / f"{run}__1000k__s4{suffix}").unlink()
-        settings = ablation.load(results, 1_000_000)
-        ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
-        return out.read_text().split("## PPOKFAC's default, from the stages")[1]
+        return "\n".join(ablation.defaults_section(ablation.load(results, 1_000_000), stages, 1_000_000))
 
     # without the broad candidate's Hopper seed 4 its stage waits: of the decided, the narrow one is the default so far
     section = section_without("ppokfac__Hopper-v5__broad")

@@ -603,21 +603,25 @@ def test_the_train_time_benchmark_s_float64_contenders_decompose_every_factor_in
 
 
 def test_the_learning_tests_script_measures_a_case_as_its_test_does():
-    """benchmarks/learning_tests.py re-measures tests/test_learning.py's thresholds: its identity case, seed 0, is the
-    test's model and measure."""
+    """benchmarks/learning_tests.py re-measures tests/test_learning.py's thresholds: its identity and threshold cases,
+    seed 0, are the tests' models and measures (at budgets where a different setting gives a different return)."""
+    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.envs import IdentityEnv
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from sb3_kfac import ACKTR
+    from sb3_kfac import ACKTR, PPOSGD
 
     learning_tests = _module("learning_tests")
     env = DummyVecEnv([lambda: Monitor(IdentityEnv(4))])
-    model = ACKTR("MlpPolicy", env, gamma=0.4, seed=0, n_steps=16).learn(800)
+    model = ACKTR("MlpPolicy", env, gamma=0.4, seed=0, n_steps=16).learn(160)
     expected, _ = evaluate_policy(model, env, n_eval_episodes=20)
-    measured = learning_tests.identity_case("discrete", budget=800)(ACKTR, 0, dict(n_steps=16))
+    measured = learning_tests.identity_case("discrete", budget=160)(ACKTR, 0, dict(n_steps=16))
     assert measured == pytest.approx(expected)
+    model = PPOSGD("MlpPolicy", make_vec_env("CartPole-v1", n_envs=8, seed=0), n_steps=128, seed=0).learn(2048)
+    expected = np.mean([episode["r"] for episode in model.ep_info_buffer])
+    assert learning_tests.threshold_case("CartPole-v1", budget=2048)(PPOSGD, 0, {}) == pytest.approx(expected)
 
 
 def test_the_learning_tests_script_names_the_cases_it_knows(monkeypatch, capsys):

@@ -43,7 +43,7 @@ def test_callbacks_script(tmp_path):
 
 
 def test_zoo_command_lines(tmp_path):
-    _run(["bash", str(EXAMPLES / "zoo.sh")], tmp_path, TIMESTEPS="2048", TRIALS="2")
+    _run(["bash", str(EXAMPLES / "zoo.sh")], tmp_path, TIMESTEPS="2048", TRIALS="2", SEEDS="0")
     logs = tmp_path / "logs"
     runs = {str(p.relative_to(logs)) for p in logs.glob("*/*_*") if p.is_dir()}
     assert runs == {
@@ -53,9 +53,7 @@ def test_zoo_command_lines(tmp_path):
         "ppokfac/Hopper-v5_4",
         "ppokfac/Swimmer-v5_1",
         "acktr/HalfCheetah-v5_1",
-        "acktr/HalfCheetah-v5_2",
         "pposgd/HalfCheetah-v5_1",
-        "pposgd/HalfCheetah-v5_2",
     }
     assert PPOKFAC.load(logs / "ppokfac" / "Hopper-v5_2" / "Hopper-v5.zip").n_epochs == 4
     assert PPOKFAC.load(logs / "ppokfac" / "Hopper-v5_4" / "Hopper-v5.zip").n_steps == 4096

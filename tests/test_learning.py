@@ -1,21 +1,18 @@
 """Each algorithm learns: the mean return of its last 100 training episodes passes a threshold in a fixed budget.
 
 Thresholds were set from three seeds (0, 1, 2) with these settings, mean return at the budget (every case's seeds:
-``python benchmarks/learning_tests.py --algo ppokfac``, one torch thread as here; a seed's return moves with float
-rounding, below):
+``python benchmarks/learning_tests.py --algo ppokfac``, one torch thread as here; 8 environments × 128 steps per
+update in test_reaches_the_return_threshold):
 
-    CartPole-v1          PPOKFAC 40960 steps: 226, 329, 305   ACKTR 40960: 325, 330, 336   PPOSGD 20480: 171, 173, 176
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 358, 358, 335   ACKTR 40960: 167, 93, 160    PPOSGD 20480: 131, 149, 113
+    CartPole-v1          PPOKFAC 40960 steps: 269, 272, 312   ACKTR 40960: 322, 257, 200   PPOSGD 20480: 153, 161, 158
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 321, 361, 299   ACKTR 40960: 165, 52, 50     PPOSGD 20480: 103, 110, 101
 
-(PPOSGD's returns at 21504 steps, the nearest measured point to its budget. With log_std stepped by its damping,
-sb3_kfac 0.3.0's default for both and 0.4.0's for ACKTR, InvertedPendulum-v5 gives PPOKFAC 335, 313, 356 and ACKTR
-267, 260, 235: one step per update moves log_std slowly under its exact block, but stepped by its damping ACKTR's
-std collapsed on InvertedDoublePendulum at 1M steps, docs/ablation.md. With sb3_kfac 0.2.0's defaults, now
-report_settings(): PPOKFAC 143, 245, 217 and 243, 223, 223, ACKTR 205, 162, 175 and 132, 139, 143.) Random play
-scores about 22 and 8. A seed's return moves with float rounding (a torch thread count, a change of memory
-layout: ACKTR's seed 0 on InvertedPendulum-v5 has given 267 and 209), so the K-FAC thresholds sit at about 0.75
-of the lowest seed's return, above what the 0.2.0 defaults reach where they can; ACKTR's InvertedPendulum-v5
-threshold (70) is below them, because its defaults now learn that task more slowly at this budget.
+With report_settings() (sb3_kfac 0.2.0's defaults): CartPole-v1 PPOKFAC 191, 213, 262, ACKTR 134, 179, 184;
+InvertedPendulum-v5 PPOKFAC 202, 207, 212, ACKTR 132, 113, 139. Random play scores about 22 and 8. A seed's
+return moves with float rounding (a torch thread count, a change of memory layout), so the thresholds sit at about
+0.75 of the lowest seed's return; PPOKFAC's are above what report_settings() reach on its lowest seed or all
+three. ACKTR's defaults learn InvertedPendulum-v5 more slowly at this budget than report_settings() on two seeds of
+three, so its threshold (38) only says that it learns.
 """
 
 import gymnasium as gym
@@ -33,16 +30,18 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
 @pytest.mark.parametrize(
     "algo, env_id, budget, threshold",
     [
-        (PPOKFAC, "CartPole-v1", 40960, 180),
-        (ACKTR, "CartPole-v1", 40960, 250),
-        (PPOSGD, "CartPole-v1", 20480, 110),
-        (PPOKFAC, "InvertedPendulum-v5", 40960, 250),
-        (ACKTR, "InvertedPendulum-v5", 40960, 70),
-        (PPOSGD, "InvertedPendulum-v5", 20480, 80),
+        (PPOKFAC, "CartPole-v1", 40960, 200),
+        (ACKTR, "CartPole-v1", 40960, 150),
+        (PPOSGD, "CartPole-v1", 20480, 115),
+        (PPOKFAC, "InvertedPendulum-v5", 40960, 225),
+        (ACKTR, "InvertedPendulum-v5", 40960, 38),
+        (PPOSGD, "InvertedPendulum-v5", 20480, 75),
     ],
 )
 def test_reaches_the_return_threshold(algo, env_id, budget, threshold):
-    model = algo("MlpPolicy", env_id, n_steps=1024, seed=0)
+    # 8 environments: the same 1024 samples per update as one environment's 1024 steps, at an eighth of the
+    # policy's forward passes, which dominate the time of a run this small
+    model = algo("MlpPolicy", make_vec_env(env_id, n_envs=8, seed=0), n_steps=128, seed=0)
     model.learn(budget)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
     assert mean_return >= threshold, f"{algo.__name__} on {env_id}: {mean_return:.1f} < {threshold} after {budget} steps"
