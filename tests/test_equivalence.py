@@ -9,8 +9,8 @@ from sb3_kfac import ACKTR, PPOKFAC, report_settings
 @pytest.mark.parametrize("env_id", ["Pendulum-v1", "CartPole-v1"])
 @pytest.mark.parametrize("preset", ["critic apart", "report"])
 def test_acktr_equals_ppokfac_with_one_epoch(env_id, preset):
-    # log_std by its exact block in both presets: stepped by its gradient over the damping (the default) it moves
-    # 100x its gradient, and the ratio's rounding (below) with it, beyond any float32 tolerance after 3 updates
+    # log_std by its exact block in both presets: stepped by its gradient over the damping 0.01 it moves 100x its
+    # gradient, and the ratio's rounding (below) with it, beyond any float32 tolerance after 3 updates
     kfac_kwargs = dict(inv_update_freq=1, free_curvature="exact")
     settings = dict(n_steps=256, seed=3, kfac_kwargs=kfac_kwargs)
     if preset == "report":

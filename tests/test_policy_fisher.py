@@ -18,7 +18,11 @@ from sb3_kfac.common.fisher import policy_forward
     ids=["gaussian", "gsde", "gsde-reduced-std", "gsde-expln-squashed"],
 )
 def test_free_parameter_block_is_the_exact_per_sample_fisher(use_sde, policy_kwargs):
-    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, use_sde=use_sde, policy_kwargs=policy_kwargs)
+    # the exact block named: PPOKFAC's default ("auto") steps a Gaussian's log_std by its damping, without the block
+    kfac_kwargs = dict(free_curvature="exact")
+    model = PPOKFAC(
+        "MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, use_sde=use_sde, policy_kwargs=policy_kwargs, kfac_kwargs=kfac_kwargs
+    )
     policy, opt = model.policy, model.policy.optimizer
     with torch.no_grad():
         policy.log_std.add_(0.3 * torch.randn_like(policy.log_std))  # not all equal

@@ -6,14 +6,23 @@
 # quotes these runs). The curves are in benchmarks/results/diagnostics/.
 #
 #   python benchmarks/sweep.py benchmarks/sweeps/diagnose_kl_split.yml --results benchmarks/results/diagnostics
+
+# PPOKFAC as these runs ran it, sb3_kfac 0.4.0's defaults, whatever the package's defaults are now
+0_4_defaults: &defaults_0_4
+  critic_fit: kfac
+  n_critic_epochs: 5
+  adaptive_lr_kwargs: {delta: 0.01}
+  kfac_kwargs: {free_curvature: exact, kl_clip: 0.01}
 groups:
   kl_split:
     algos: [ppokfac, pposgd]
+    base: {ppokfac: *defaults_0_4}
     envs: [Reacher-v5]
     seeds: [0]
     n_timesteps: 100000
   kl_split_damping:
     algos: [ppokfac]
+    base: {ppokfac: *defaults_0_4}
     envs: [Reacher-v5]
     seeds: [0]
     n_timesteps: 100000

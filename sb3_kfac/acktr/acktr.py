@@ -63,8 +63,9 @@ class ACKTR(KFACAlgorithm, A2C):
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
         float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact
-        Fisher block; "damping": by the damping alone, as the report's code does and sb3_kfac 0.3.0–0.4.0's ACKTR did),
-        weight_decay_mode "gradient", free_damping None (log_std's own damping; None: damping)
+        Fisher block; "damping": by its gradient over ``free_damping``, as the report's code does with the damping and
+        sb3_kfac 0.3.0–0.4.0's ACKTR did; "auto": as PPOKFAC's ``kfac_kwargs`` describe it), weight_decay_mode "gradient",
+        free_damping None (the free parameters' own damping; None: ``damping``)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:

@@ -58,6 +58,7 @@ from sb3_kfac.common.distributed import (
     resolve,
 )
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
+from sb3_kfac.common.free_parameters import FREE_CURVATURE_CHOICES, resolve_free_curvature
 from sb3_kfac.common.saving import (
     LEGACY_ADAPTIVE_LR_SETTINGS,
     LEGACY_KFAC_SETTINGS,
@@ -180,6 +181,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     #: the trust region of an update where the caller sets none: the KL-adaptive rule's target δ and the K-FAC step's
     #: ``kl_clip``, each algorithm's from its ablation (docs/ablation.md); the report's δ is 0.002 (report_settings())
     trust_region: ClassVar[float] = 0.01
+    #: the actor's K-FAC settings in which the algorithm's defaults differ from KFAC_DEFAULTS (besides ``kl_clip``)
+    own_kfac_defaults: ClassVar[dict[str, Any]] = {}
     # set by _init_kfac
     vf_fisher_coef: float
     adaptive_lr: bool
@@ -198,7 +201,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     @classmethod
     def kfac_defaults(cls) -> dict[str, Any]:
         """The settings of the actor's K-FAC optimizer that ``kfac_kwargs`` completes."""
-        return {**KFAC_DEFAULTS, "kl_clip": cls.trust_region}
+        return {**KFAC_DEFAULTS, **cls.own_kfac_defaults, "kl_clip": cls.trust_region}
 
     @classmethod
     def adaptive_lr_defaults(cls) -> dict[str, Any]:
@@ -239,6 +242,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         )
         kfac_kwargs = known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
         kfac_kwargs = {**self.kfac_defaults(), **kfac_kwargs}
+        curvature = kfac_kwargs["free_curvature"]
+        check(
+            algorithm,
+            "kfac_kwargs free_curvature",
+            curvature,
+            curvature in FREE_CURVATURE_CHOICES,
+            f"one of {FREE_CURVATURE_CHOICES}",
+        )
         for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
             damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
             # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
@@ -351,6 +362,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if self.critic_fit == "auto":
                 self._choose_critic_fit(algorithm)
             if self.critic_fit == "joint":
+                self.kfac_kwargs = resolve_free_curvature(self.policy, self.kfac_kwargs)
                 self.policy.optimizer = KFACOptimizer(
                     self.policy, lr=self.lr_schedule(1.0), distributed=self._data_parallel(), **self.kfac_kwargs
                 )
@@ -365,6 +377,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                     stacklevel=caller_level(),
                 )
             actor, critic = split_parameters(self.policy)
+            self.kfac_kwargs = resolve_free_curvature(self.policy, self.kfac_kwargs, actor)
             self.policy.optimizer = KFACOptimizer(
                 self.policy, lr=self.lr_schedule(1.0), params=actor, distributed=self._data_parallel(), **self.kfac_kwargs
             )
@@ -492,6 +505,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             self.adaptive_lr_kwargs = merged
         if "kfac_kwargs" in given:
             changes = known_keys(algorithm, "kfac_kwargs", given["kfac_kwargs"], KFAC_DEFAULTS, "`learning_rate`")
+            changes = self._free_curvature_changes(algorithm, changes)
             warn_changed(algorithm, "kfac_kwargs", self.kfac_kwargs, changes)
             self.kfac_kwargs = apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
         if "critic_kfac_kwargs" in given:
@@ -504,6 +518,27 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.critic_kfac_kwargs = apply_kfac_settings(
                     algorithm, "critic_kfac_kwargs", critic, self.critic_kfac_kwargs, changes
                 )
+
+    def _free_curvature_changes(self, algorithm: str, changes: dict[str, Any]) -> dict[str, Any]:
+        """``free_curvature`` given to ``load`` as to the constructor: without ``free_damping``, a curvature other than
+        the saved one has its blocks damped by ``damping`` (``free_damping`` None); ``"auto"`` resolved for the policy."""
+        if "free_curvature" not in changes:
+            return changes
+        curvature = changes["free_curvature"]
+        check(
+            algorithm,
+            "kfac_kwargs free_curvature",
+            curvature,
+            curvature in FREE_CURVATURE_CHOICES,
+            f"one of {FREE_CURVATURE_CHOICES}",
+        )
+        if "free_damping" not in changes and curvature != self.kfac_kwargs["free_curvature"]:
+            changes = {**changes, "free_damping": None}
+        if curvature == "auto":
+            actor = None if self.critic_fit == "joint" else split_parameters(self.policy)[0]
+            resolved = resolve_free_curvature(self.policy, {**self.kfac_kwargs, **changes}, actor)
+            changes = {**changes, **{key: resolved[key] for key in ("free_curvature", "free_damping")}}
+        return changes
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: torch.device | str = "auto") -> None:
         if not isinstance(load_path_or_dict, dict):  # a zip: its parameters, checked before any is written

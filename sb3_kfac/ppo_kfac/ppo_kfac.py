@@ -69,8 +69,10 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
         max_dense_dim 1024, float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std
-        preconditioned by its exact Fisher block; "damping": by the damping alone, as the report's code does),
-        weight_decay_mode "gradient", free_damping None (log_std's own damping; None: damping)
+        preconditioned by its exact Fisher block; "damping": by its gradient over ``free_damping``, as the report's code
+        does with the damping; "auto": a Gaussian policy's state-independent log_std, MlpPolicy's, by its gradient over
+        ``free_damping``, 0.2 where None, and any other free parameters, such as gSDE's log_std, by their exact blocks),
+        weight_decay_mode "gradient", free_damping None (the free parameters' own damping; None: ``damping``)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
