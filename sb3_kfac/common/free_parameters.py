@@ -10,6 +10,7 @@ from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
+from sb3_kfac.common.checks import check
 from sb3_kfac.kfac.registration import register
 
 # free_curvature's values in the algorithms: the optimizer's, and "auto"
@@ -18,6 +19,15 @@ FREE_CURVATURE_CHOICES = ("auto", "exact", "damping")
 # log_std's own damping where "auto" steps it by its gradient over a damping: about 10 times as far as its exact block
 # (F = 2 per dimension); the ablation's seventh round (docs/ablation.md)
 AUTO_FREE_DAMPING = 0.2
+
+
+def check_free_curvature(algorithm: str, value: Any) -> None:
+    """A clear error for a ``kfac_kwargs`` free_curvature the algorithms do not know (the optimizer knows no "auto").
+
+    :param algorithm: the algorithm's name, for the message
+    :param value: the value given
+    """
+    check(algorithm, "kfac_kwargs free_curvature", value, value in FREE_CURVATURE_CHOICES, f"one of {FREE_CURVATURE_CHOICES}")
 
 
 def resolve_free_curvature(

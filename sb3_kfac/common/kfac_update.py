@@ -58,7 +58,7 @@ from sb3_kfac.common.distributed import (
     resolve,
 )
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
-from sb3_kfac.common.free_parameters import FREE_CURVATURE_CHOICES, resolve_free_curvature
+from sb3_kfac.common.free_parameters import check_free_curvature, resolve_free_curvature
 from sb3_kfac.common.saving import (
     LEGACY_ADAPTIVE_LR_SETTINGS,
     LEGACY_KFAC_SETTINGS,
@@ -242,14 +242,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         )
         kfac_kwargs = known_keys(algorithm, "kfac_kwargs", kfac_kwargs, KFAC_DEFAULTS, "`learning_rate`")
         kfac_kwargs = {**self.kfac_defaults(), **kfac_kwargs}
-        curvature = kfac_kwargs["free_curvature"]
-        check(
-            algorithm,
-            "kfac_kwargs free_curvature",
-            curvature,
-            curvature in FREE_CURVATURE_CHOICES,
-            f"one of {FREE_CURVATURE_CHOICES}",
-        )
+        check_free_curvature(algorithm, kfac_kwargs["free_curvature"])
         for name, kwargs in (("kfac_kwargs", kfac_kwargs), ("critic_kfac_kwargs", self.critic_kfac_kwargs)):
             damping, weight_decay = ({**KFAC_DEFAULTS, **kwargs}[k] for k in ("damping", "weight_decay"))
             # a damping of 0 leaves (A ⊗ G)⁻¹ undefined wherever a factor is singular, and every such step is skipped;
@@ -525,13 +518,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if "free_curvature" not in changes:
             return changes
         curvature = changes["free_curvature"]
-        check(
-            algorithm,
-            "kfac_kwargs free_curvature",
-            curvature,
-            curvature in FREE_CURVATURE_CHOICES,
-            f"one of {FREE_CURVATURE_CHOICES}",
-        )
+        check_free_curvature(algorithm, curvature)
         if "free_damping" not in changes and curvature != self.kfac_kwargs["free_curvature"]:
             changes = {**changes, "free_damping": None}
         if curvature == "auto":
