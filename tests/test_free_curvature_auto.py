@@ -77,6 +77,13 @@ def test_auto_is_each_algorithm_s_and_a_bad_value_names_it():
     assert PPOKFAC("MlpPolicy", "CartPole-v1", n_steps=64, kfac_kwargs=AUTO).kfac_kwargs["free_curvature"] == "exact"
     with pytest.raises(ValueError, match=r"PPOKFAC: invalid kfac_kwargs free_curvature='diagonal'; allowed: one of \('auto'"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", kfac_kwargs=dict(free_curvature="diagonal"))
+    # the critic has no log_std: "auto" is the actor's only, named before any environment is built
+    critic_only = r"invalid critic_kfac_kwargs free_curvature='auto'; allowed: one of \('exact', 'damping'\) \('auto' is kfac_"
+    with pytest.raises(ValueError, match="PPOKFAC: " + critic_only):
+        PPOKFAC("MlpPolicy", "no-such-env-v0", critic_kfac_kwargs=dict(free_curvature="auto"))
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64)
+    with pytest.raises(ValueError, match="PPOKFAC: " + critic_only):
+        model._apply_loaded_settings({"critic_kfac_kwargs": {"free_curvature": "auto"}})
 
 
 def test_a_curvature_given_to_load_without_free_damping_damps_by_damping_and_auto_is_resolved(tmp_path):
@@ -90,3 +97,13 @@ def test_a_curvature_given_to_load_without_free_damping_damps_by_damping_and_aut
         auto = PPOKFAC.load(tmp_path / "exact.zip", kfac_kwargs=AUTO)
     assert (auto.kfac_optimizer.free_curvature, auto.kfac_optimizer.param_groups[0]["free_damping"]) == ("damping", 0.2)
     assert (auto.kfac_kwargs["free_curvature"], auto.kfac_kwargs["free_damping"]) == ("damping", 0.2)
+
+
+def test_auto_given_to_load_resolves_over_the_one_optimizer_of_a_joint_critic(tmp_path):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, critic_fit="joint", kfac_kwargs=dict(free_curvature="exact"))
+    model.save(tmp_path / "joint.zip")
+    with pytest.warns(UserWarning, match="free_curvature 'damping'"):
+        loaded = PPOKFAC.load(tmp_path / "joint.zip", kfac_kwargs=AUTO)
+    assert loaded.critic_fit == "joint" and loaded.critic_optimizer is None
+    optimizer = loaded.policy.optimizer
+    assert (optimizer.free_curvature, optimizer.param_groups[0]["free_damping"]) == ("damping", 0.2)

@@ -18,7 +18,7 @@ from sb3_kfac.common.fisher import policy_forward
     ids=["gaussian", "gsde", "gsde-reduced-std", "gsde-expln-squashed"],
 )
 def test_free_parameter_block_is_the_exact_per_sample_fisher(use_sde, policy_kwargs):
-    # the exact block named: PPOKFAC's default ("auto") steps a Gaussian's log_std by its damping, without the block
+    # the exact block named: with free_curvature "auto" or "damping" a Gaussian's log_std is stepped without the block
     kfac_kwargs = dict(free_curvature="exact")
     model = PPOKFAC(
         "MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, use_sde=use_sde, policy_kwargs=policy_kwargs, kfac_kwargs=kfac_kwargs

@@ -310,6 +310,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             algorithm, "critic_kfac_kwargs", critic_kfac_kwargs, CRITIC_KFAC_DEFAULTS, "`critic_learning_rate`"
         )
         self.critic_kfac_kwargs = {**CRITIC_KFAC_DEFAULTS, **kwargs}
+        check_free_curvature(algorithm, self.critic_kfac_kwargs["free_curvature"], "critic_kfac_kwargs")
         self.critic_optimizer = None
         self._resolve_critic(algorithm)
 
@@ -503,6 +504,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             self.kfac_kwargs = apply_kfac_settings(algorithm, "kfac_kwargs", self.kfac_optimizer, self.kfac_kwargs, changes)
         if "critic_kfac_kwargs" in given:
             changes = known_keys(algorithm, "critic_kfac_kwargs", given["critic_kfac_kwargs"], CRITIC_KFAC_DEFAULTS)
+            if "free_curvature" in changes:
+                check_free_curvature(algorithm, changes["free_curvature"], "critic_kfac_kwargs")
             critic = self.critic_optimizer
             if not isinstance(critic, KFACOptimizer):
                 check(algorithm, "critic_kfac_kwargs", changes, False, "None unless the model's critic_fit is 'kfac'")
