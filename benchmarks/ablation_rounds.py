@@ -12,8 +12,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import yaml
-from curves import Runs, at, critic_and_std, kl_quartiles, std_share
+from curves import Runs, at, critic_and_std, kl_quartiles, per_seed, std_share
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -35,6 +36,8 @@ PUBLISHED_ACKTR = {"Hopper-v5": 2428.0, "Reacher-v5": -4.26, "InvertedDoublePend
 # the third round: changes over 0.4.0's defaults (the second stage's chosen candidate), its own family of tests
 THIRD_ROUND_GROUP = "screen_over_0_4"
 DEFAULTS_0_4 = ("ppokfac", "kfac_critic_5+delta_0.01")
+# 0.6.0's defaults: the seventh round's choice, chosen at 1M steps by the rule between stages
+DEFAULTS_0_6 = ("ppokfac", "kfac_critic_5+delta_0.01+free_damping_0.2")
 # the third round's choice at 1M steps x 5 seeds, against PPOSGD and 0.4.0's defaults, a family of its own
 THIRD_ROUND_FINAL_GROUP = "final_over_0_4"
 # the third round's choice, the fourth round's baseline
@@ -296,7 +299,74 @@ SEVENTH_ROUND = Round(
     ),
     facts=_log_std_step_diagnosis,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND)
+
+
+def _window_mean(runs: Runs, start: int, stop: int) -> str:
+    """The mean over seeds of the mean return at every 10k steps from ``start`` to ``stop``, as the page prints it."""
+    value = float(np.mean([at(runs, step).mean() for step in range(start, stop + 1, 10_000)]))
+    return f"{value:.1f}" if abs(value) < 100 else f"{value:.0f}"
+
+
+def _slow_per_sample(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Where 0.6.0's defaults trail PPOSGD (100k-500k steps on Reacher and Hopper), the median KL per update there,
+    and the report's batch-size runs (0.2.0's defaults, 1024 against 2048 steps per update) over 500k steps."""
+    facts = {}
+    for env in ("Reacher-v5", "Hopper-v5"):
+        short = env.split("-")[0].lower()
+        mine, sgd = settings.get((*DEFAULTS_0_6, env)), settings.get((*PPOSGD, env))
+        kls = [None if r is None else kl_quartiles(r, 100_000, 500_000) for r in (mine, sgd)]
+        if mine is None or sgd is None or kls[0] is None or kls[1] is None:
+            facts[f"return_{short}"] = facts[f"kl_{short}"] = "(no runs)"
+            continue
+        facts[f"return_{short}"] = (
+            f"{_window_mean(mine, 100_000, 500_000)} against PPOSGD's {_window_mean(sgd, 100_000, 500_000)}"
+        )
+        facts[f"kl_{short}"] = f"{kls[0][1]:.4f}, PPOSGD's {kls[1][1]:.4f}"
+    for env in ("Hopper-v5", "HalfCheetah-v5"):
+        short = env.split("-")[0].lower()
+        found = [settings.get(("ppokfac", variant, env)) for variant in ("n_steps_1024", "default")]
+        if found[0] is None or found[1] is None:
+            facts[f"batch_{short}"] = "(no runs)"
+            continue
+        # on the seeds both have: the report's sweep ran 2048 steps per update on more seeds than 1024
+        shared = set(found[0].seeds) & set(found[1].seeds)
+        runs = [r.only(shared) for r in found]
+        facts[f"batch_{short}"] = (
+            " against ".join(f"{per_seed(r, 500_000, 'auc').mean():.0f}" for r in runs) + f", {len(shared)} seeds"
+        )
+    return facts
+
+
+EIGHTH_ROUND = Round(
+    "screen_over_0_6",
+    "eighth",
+    DEFAULTS_0_6,
+    "0.6.0 defaults",
+    "changes over 0.6.0's defaults",
+    (
+        "0.6.0's defaults (`kfac_critic_5+delta_0.01+free_damping_0.2`, the seventh round's choice) trail PPOSGD on",
+        "Reacher and Hopper after their first 100k steps: the mean return over 100k–500k steps is {return_reacher} on",
+        "Reacher and {return_hopper} on Hopper. There η is far from `KLAdaptiveLR`'s bounds and each update's KL is",
+        "held at δ = 0.01 (median per update over 100k–500k: Reacher {kl_reacher}; Hopper {kl_hopper}): PPOKFAC moves",
+        "its policy less per sample than PPOSGD. Two ways to move it further (`benchmarks/sweeps/ablation.yml`, group",
+        "`screen_over_0_6`):",
+        "",
+        "- `kfac_critic_5+delta_0.01+free_damping_0.2+n_steps_1024`: an update every 1024 steps, twice the updates",
+        "  per sample, each K-FAC step on the whole batch. With the report's settings (0.2.0's defaults,",
+        "  `benchmarks/sweeps/report.yml`) 1024 steps per update had the larger mean AUC over the first 500k steps",
+        "  than 2048 on Hopper ({batch_hopper}) and HalfCheetah ({batch_halfcheetah}). It takes twice the K-FAC",
+        "  steps, the critic's too, per sample.",
+        "- `kfac_critic_5+delta_0.02+free_damping_0.2`: δ 0.02 with `kl_clip` 0.02. Over 0.4.0's defaults (the third",
+        "  round) it led at 500k steps and, at 1M, was ahead on Reacher only.",
+        "",
+        "Each is tested against the first {budget} steps of 0.6.0's defaults' 1M-step runs (the seventh round's stage,",
+        "every seed they have), a family of its own. **The rule** (fixed before the round's runs): the change with the",
+        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to a 1M-step, 5-seed stage, if",
+        "that mean is above 0; otherwise none does.",
+    ),
+    facts=_slow_per_sample,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from ablation_rounds import (
     ACKTR_RULES,
     DEFAULTS,
     DEFAULTS_0_4,
+    DEFAULTS_0_6,
     ENVS,
     FINAL_CHECKPOINTS,
     FINAL_SEEDS,
@@ -32,6 +33,8 @@ def label(runs: Runs) -> str:
         return "PPOSGD"
     if (runs.algo, runs.variant) == DEFAULTS_0_4:
         return f"PPOKFAC 0.4.0 defaults ({runs.variant})"
+    if (runs.algo, runs.variant) == DEFAULTS_0_6:
+        return f"PPOKFAC 0.6.0 defaults ({runs.variant})"
     return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
 
 

@@ -583,3 +583,35 @@ def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_
     section = section_without("pposgd__Reacher-v5__default")
     assert section.count("*(PPOSGD: fewer than 5 seeds)*") == 3
     assert f"stays **`{rounds.DEFAULTS_0_4[1]}`** so far (4 candidate(s) wait for runs)" in section
+
+
+def test_the_eighth_round_quotes_the_window_means_kls_and_batch_size_runs_from_the_runs():
+    from curves import Runs
+
+    steps = np.arange(0, 1_000_001, 2048, dtype=float)
+
+    def runs(algo, variant, env, level, kl=0.0, seeds=(0, 1)):
+        # seeds 0 and 1: returns level ± 1, linear in the steps, KLs kl and 2·kl; a third seed far off
+        offsets = {0: -1.0, 1: 1.0, 2: 1000.0}
+        curves = [(steps, level + offsets[seed] + steps / 1e5) for seed in seeds]
+        kls = [(steps, np.full_like(steps, kl * (1.0 + seed))) for seed in seeds]
+        n = len(seeds)
+        unevaluated = [(np.array([]), np.array([]))] * n
+        return Runs(algo, variant, env, list(seeds), [1_000_000] * n, curves, [(steps, steps)] * n, unevaluated, kls)
+
+    settings = {}
+    for env, (mine, sgd) in {"Reacher-v5": (-20.0, -10.0), "Hopper-v5": (1000.0, 1500.0)}.items():
+        settings[(*rounds.DEFAULTS_0_6, env)] = runs(*rounds.DEFAULTS_0_6, env, mine, kl=0.01)
+        settings[(*rounds.PPOSGD, env)] = runs(*rounds.PPOSGD, env, sgd, kl=0.02)
+    for env in ("Hopper-v5", "HalfCheetah-v5"):
+        settings[("ppokfac", "n_steps_1024", env)] = runs("ppokfac", "n_steps_1024", env, 300.0)
+        # the report's 2048 steps on a seed more: left out, as the seeds differ
+        settings[("ppokfac", "default", env)] = runs("ppokfac", "default", env, 100.0, seeds=(0, 1, 2))
+    facts = rounds.EIGHTH_ROUND.facts(settings)
+    # the window 100k-500k: the mean of level + t/1e5 over t = 100k, 110k, ..., 500k is level + 3
+    assert facts["return_reacher"] == "-17.0 against PPOSGD's -7.0"
+    assert facts["return_hopper"] == "1003 against PPOSGD's 1503"
+    # the median of the two seeds' KLs pooled: between kl and 2·kl, the midpoint of equal counts
+    assert facts["kl_reacher"] == facts["kl_hopper"] == "0.0150, PPOSGD's 0.0300"
+    # AUC over 500k: the mean of level + t/1e5 over the grid 10k, 20k, ..., 500k is level + 2.55
+    assert facts["batch_hopper"] == facts["batch_halfcheetah"] == "303 against 103, 2 seeds"

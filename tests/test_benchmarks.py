@@ -577,11 +577,12 @@ def test_the_end_to_end_benchmark_counts_each_optimizer_s_state():
     assert int(rows["PPOSGD"][5]) == 2 * 4 * params + 4 * 13
 
     # K-FAC, actor and critic: per layer A and G with their eigenvectors and eigenvalues; log_std's [1] (value and
-    # eigenvalue) and 1 x 1 G (value, eigenvector, eigenvalue); a momentum buffer per parameter
+    # eigenvalue) and 1 x 1 G, stepped by its damping (PPOKFAC's default for MlpPolicy): its value, never decomposed;
+    # a momentum buffer per parameter
     def layer(inputs: int, outputs: int) -> int:
         return 2 * (inputs + 1) ** 2 + (inputs + 1) + 2 * outputs**2 + outputs
 
-    factors = 2 * (layer(3, 64) + layer(64, 64) + layer(64, 1)) + 2 + 3
+    factors = 2 * (layer(3, 64) + layer(64, 64) + layer(64, 1)) + 2 + 1
     assert int(rows["PPOKFAC"][5]) == 4 * (factors + params)
 
 

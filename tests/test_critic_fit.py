@@ -267,6 +267,7 @@ def test_report_settings_are_sb3_kfac_0_2_0_s_defaults():
     assert model.critic_fit == "joint" and model.critic_optimizer is None
     assert model.adaptive_lr_kwargs == {"delta": 0.002}
     assert model.policy.optimizer.free_curvature == "exact"
+    assert model.kfac_kwargs["free_damping"] is model.policy.optimizer.param_groups[0]["free_damping"] is None
     assert model.kfac_kwargs["kl_clip"] == model.policy.optimizer.param_groups[0]["kl_clip"] == 0.01  # 0.2.0's
     settings["critic_fit"] = "adam"
     assert report_settings()["critic_fit"] == "joint"  # a new dict each time

@@ -91,8 +91,8 @@ class GaussianPolicyKL(BaseCallback):
 
 
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
-# "always-below": far above any KL, since at the η this reaches (0.23) an update's KL can exceed 10 (PPOKFAC's
-# log_std by its exact block: 17 at the fifth update), which a δ of 10 would keep η for
+# "always-below": far above any KL, since at the η this reaches (0.23) an update's KL can exceed 10 (PPOKFAC with
+# log_std by its exact block, 0.4.0-0.5.x's default: 17 at the fifth update), which a δ of 10 would keep η for
 @pytest.mark.parametrize(
     "delta", [1e-9, 0.002, 1e6, LinearSchedule(0.02, 0.0, 1.0)], ids=["always-above", "report", "always-below", "annealed"]
 )

@@ -230,13 +230,8 @@ def test_a_model_saved_before_float32_eigh_dim_and_eigh_async_runs_as_it_was_tra
     assert [f.eigh_dtype for f in wide.kfac_optimizer.factors["mlp_extractor.policy_net.0"]] == [torch.float32] * 2
 
 
-def test_free_damping_is_saved_and_a_model_saved_without_it_runs_as_it_was_trained(tmp_path, monkeypatch):
-    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(free_damping=0.2))
-    model.learn(64)
-    model.save(tmp_path / "model.zip")
-    loaded = PPOKFAC.load(tmp_path / "model.zip")
-    assert loaded.kfac_kwargs["free_damping"] == loaded.kfac_optimizer.param_groups[0]["free_damping"] == 0.2
-    # saved before the setting existed: neither the settings nor the optimizer's param groups hold it
+def _save_without_free_damping(model, path, monkeypatch) -> None:
+    """Save ``model`` as a version before ``free_damping`` existed: neither its settings nor its param groups hold it."""
     model.kfac_kwargs.pop("free_damping")
     state_dict = KFACOptimizer.state_dict
 
@@ -248,7 +243,16 @@ def test_free_damping_is_saved_and_a_model_saved_without_it_runs_as_it_was_train
 
     with monkeypatch.context() as patch:
         patch.setattr(KFACOptimizer, "state_dict", without_the_key)
-        model.save(tmp_path / "old.zip")
+        model.save(path)
+
+
+def test_free_damping_is_saved_and_a_model_saved_without_it_runs_as_it_was_trained(tmp_path, monkeypatch):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(free_damping=0.2))
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    loaded = PPOKFAC.load(tmp_path / "model.zip")
+    assert loaded.kfac_kwargs["free_damping"] == loaded.kfac_optimizer.param_groups[0]["free_damping"] == 0.2
+    _save_without_free_damping(model, tmp_path / "old.zip", monkeypatch)
     old = PPOKFAC.load(tmp_path / "old.zip")
     assert "free_damping" not in old.kfac_optimizer.param_groups[0]  # its blocks are all damped by `damping`
     assert old.kfac_kwargs["free_damping"] is None
@@ -350,6 +354,21 @@ def test_an_acktr_saved_with_log_std_stepped_by_its_damping_keeps_it(tmp_path):
     loaded = ACKTR.load(tmp_path / "acktr.zip")
     assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "damping"
     assert ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64).kfac_optimizer.free_curvature == "exact"  # 0.5.0's default
+
+
+def test_a_ppokfac_saved_with_log_std_by_its_exact_block_keeps_it(tmp_path, monkeypatch):
+    """PPOKFAC's default was the exact block in 0.4.0-0.5.x: their zips hold free_curvature "exact" and no
+    free_damping, and that is what they run; 0.6.0's default steps MlpPolicy's log_std over its own damping 0.2."""
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(free_curvature="exact"))
+    model.learn(64)
+    _save_without_free_damping(model, tmp_path / "ppokfac.zip", monkeypatch)  # as a zip of 0.4.0-0.5.x
+    loaded = PPOKFAC.load(tmp_path / "ppokfac.zip")
+    assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "exact"
+    assert loaded.kfac_kwargs["free_damping"] is None and "free_damping" not in loaded.kfac_optimizer.param_groups[0]
+    for a, b in zip(model.policy.parameters(), loaded.policy.parameters()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    new = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).kfac_optimizer
+    assert (new.free_curvature, new.param_groups[0]["free_damping"]) == ("damping", 0.2)
 
 
 def test_a_model_saved_with_a_trust_region_of_its_own_keeps_it_and_given_others_says_so(tmp_path):

@@ -312,6 +312,30 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+  # The eighth round: two changes over 0.6.0's defaults (log_std stepped by its own damping 0.2), each moving the policy
+  # further per sample where the defaults hold each update's KL at delta and trail PPOSGD (docs/ablation.md, "The
+  # eighth round"). Tested against the first 500k steps of the seventh round's 1M-step runs; the rule, fixed before
+  # the round's runs: as the third round's.
+  screen_over_0_6:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.01+free_damping_0.2+n_steps_1024:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+        n_steps: 1024
+      kfac_critic_5+delta_0.02+free_damping_0.2:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the

@@ -77,7 +77,8 @@ from sb3_kfac.kfac import KFACOptimizer
 
 # the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), with
 # log_std by its exact Fisher block: stepped by its damping, as the report's code steps it, the policy's std collapsed
-# early, PPOKFAC's runs stalled and ACKTR's failed on InvertedDoublePendulum (docs/ablation.md)
+# early, PPOKFAC's runs stalled and ACKTR's failed on InvertedDoublePendulum (docs/ablation.md); PPOKFAC's own
+# (PPOKFAC.own_kfac_defaults: "auto") step it by a damping of its own
 KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     stat_decay=0.99,

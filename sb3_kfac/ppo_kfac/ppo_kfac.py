@@ -25,8 +25,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
 
     Every keyword of SB3's :class:`~stable_baselines3.PPO` is accepted with its meaning; the defaults are the
     report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03) except where the
-    ablation chose otherwise (δ = 0.01, the critic fitted apart; the report's are :func:`~sb3_kfac.report_settings`).
-    ``log_std`` is preconditioned by its exact Fisher block, as the report describes (its code, by the damping).
+    ablation chose otherwise (δ = 0.01, the critic fitted apart, ``MlpPolicy``'s ``log_std`` stepped by its gradient
+    over a damping of its own, 0.2; the report's are :func:`~sb3_kfac.report_settings`, with ``log_std`` by its exact
+    Fisher block, as the report describes it; its code steps it by the damping 0.01).
     Each K-FAC step records the true Fisher from actions sampled from the current policy plus the critic's
     Gauss-Newton term (``vf_fisher_coef``), then preconditions the gradient of PPO's loss.
 
@@ -68,11 +69,12 @@ class PPOKFAC(KFACAlgorithm, PPO):
         ``LinearSchedule(0.02, 0.0, 1.0)``), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2,
-        max_dense_dim 1024, float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std
-        preconditioned by its exact Fisher block; "damping": by its gradient over ``free_damping``, as the report's code
-        does with the damping; "auto": a Gaussian policy's state-independent log_std, MlpPolicy's, by its gradient over
-        ``free_damping``, 0.2 where None, and any other free parameters, such as gSDE's log_std, by their exact blocks),
-        weight_decay_mode "gradient", free_damping None (the free parameters' own damping; None: ``damping``)
+        max_dense_dim 1024, float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "auto" (a Gaussian
+        policy's state-independent log_std, MlpPolicy's, stepped by its gradient over ``free_damping``, 0.2 where
+        None; any other free parameters, such as gSDE's log_std, by their exact Fisher blocks), "exact" (every free
+        parameter by its exact block) or "damping" (by its gradient over ``free_damping``), weight_decay_mode
+        "gradient", free_damping None (the free parameters' own damping; None: ``damping``, and 0.2 where "auto"
+        steps log_std by its damping)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
@@ -93,6 +95,10 @@ class PPOKFAC(KFACAlgorithm, PPO):
 
     #: δ 0.01 (the report's: 0.002), the ablation's screen and second stage, and kl_clip 0.01, the report's code's
     trust_region: ClassVar[float] = 0.01
+    #: MlpPolicy's log_std stepped by its gradient over 0.2, about 10 times as far as its exact block steps it: ahead
+    #: of the exact block (0.4.0-0.5.x) in the mean AUC over 1M steps × 5 seeds on Reacher, Hopper and HalfCheetah
+    #: (docs/ablation.md); other free parameters, which the ablation did not measure, by their exact blocks
+    own_kfac_defaults: ClassVar[dict[str, Any]] = dict(free_curvature="auto")
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,

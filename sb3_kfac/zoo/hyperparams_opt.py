@@ -6,9 +6,9 @@ hand: the initial learning rate η₀ (adapted afterwards), the trust-region tar
 K-FAC's damping and KL clip, the epochs over each batch (PPOKFAC) and the batch of one update
 (``n_steps`` per environment; each K-FAC step takes the whole batch, as in the report). Everything else
 comes from the YAML entry; the sampled ``kfac_kwargs`` and ``adaptive_lr_kwargs`` keys are merged into the
-entry's (see ``KFACExperimentManager``). With ``free_curvature="damping"`` (the report's code's, sb3_kfac 0.3.0–0.4.0
-ACKTR's) the damping also sets how fast ``log_std`` moves (its step is its gradient over the damping), so its range
-spans that speed too.
+entry's (see ``KFACExperimentManager``). With ``free_curvature="damping"`` and ``free_damping`` None (the report's
+code's) the damping also sets how fast ``log_std`` moves (its step is its gradient over the damping), so its range
+spans that speed too; PPOKFAC's default (``free_damping`` 0.2) keeps ``log_std``'s step apart from the sampled damping.
 """
 
 from __future__ import annotations

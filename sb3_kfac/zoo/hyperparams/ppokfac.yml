@@ -4,8 +4,9 @@
 # ((256, 256) on Humanoid), batches of 2048 steps, 2 epochs, each K-FAC step on the whole batch, initial
 # learning rate 0.03 adapted by the KL rule; with PPOKFAC's defaults where the ablation (docs/ablation.md) chose
 # them over the report's: the critic fitted apart by its own K-FAC (5 steps per batch) and delta 0.01 (the
-# report's: 0.002; kfac_kwargs' kl_clip 0.01, the report's code's); log_std by its exact Fisher block, as the
-# report describes. The report's exact settings: add
+# report's: 0.002; kfac_kwargs' kl_clip 0.01, the report's code's); log_std stepped by its gradient over a damping of
+# its own, 0.2 (the report describes its exact Fisher block; its code steps it over the damping 0.01). The report's
+# exact settings: add
 #   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
 # K-FAC itself (kfac_kwargs) otherwise keeps the report's code's settings (momentum 0.9, stat_decay 0.99, damping
 # 1e-2, weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized (VecNormalize). The
