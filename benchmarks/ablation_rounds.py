@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from curves import Runs, at, critic_and_std, kl_quartiles, per_seed, std_share
+from curves import Runs, at, critic_and_std, fmt, kl_quartiles, per_seed, std_share
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -303,8 +303,7 @@ SEVENTH_ROUND = Round(
 
 def _window_mean(runs: Runs, start: int, stop: int) -> str:
     """The mean over seeds of the mean return at every 10k steps from ``start`` to ``stop``, as the page prints it."""
-    value = float(np.mean([at(runs, step).mean() for step in range(start, stop + 1, 10_000)]))
-    return f"{value:.1f}" if abs(value) < 100 else f"{value:.0f}"
+    return fmt(float(np.mean([at(runs, step).mean() for step in range(start, stop + 1, 10_000)])))
 
 
 def _slow_per_sample(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:

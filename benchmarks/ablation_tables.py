@@ -21,7 +21,7 @@ from ablation_rounds import (
     PUBLISHED_ACKTR,
     AcktrRule,
 )
-from curves import MEASURES, Runs, at, max_average, max_average_evaluation, per_seed
+from curves import MEASURES, Runs, at, fmt, max_average, max_average_evaluation, per_seed
 from judging import ALPHA, gap_closed, holm, mean_ci, not_inferior, verdict, welch
 
 
@@ -36,10 +36,6 @@ def label(runs: Runs) -> str:
     if (runs.algo, runs.variant) == DEFAULTS_0_6:
         return f"PPOKFAC 0.6.0 defaults ({runs.variant})"
     return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
-
-
-def fmt(value: float) -> str:
-    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
 
 
 def _short(value: float) -> str:

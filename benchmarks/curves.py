@@ -102,6 +102,11 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
 # ------------------------------------------------------------------------------------------------------ measures
 
 
+def fmt(value: float) -> str:
+    """A return as the pages print it: whole numbers from 100 up, one decimal below."""
+    return f"{value:.0f}" if abs(value) >= 100 else f"{value:.1f}"
+
+
 def grid(budget: int) -> np.ndarray:
     return np.arange(GRID_STEP, budget + 1, GRID_STEP, dtype=float)
 

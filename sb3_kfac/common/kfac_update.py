@@ -525,9 +525,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         check_free_curvature(algorithm, curvature)
         if "free_damping" not in changes and curvature != self.kfac_kwargs["free_curvature"]:
             changes = {**changes, "free_damping": None}
-        if curvature == "auto":
-            actor = None if self.critic_fit == "joint" else split_parameters(self.policy)[0]
-            resolved = resolve_free_curvature(self.policy, {**self.kfac_kwargs, **changes}, actor)
+        if curvature == "auto":  # over the parameters the loaded actor's optimizer owns
+            owned = [param for group in self.kfac_optimizer.param_groups for param in group["params"]]
+            resolved = resolve_free_curvature(self.policy, {**self.kfac_kwargs, **changes}, owned)
             changes = {**changes, **{key: resolved[key] for key in ("free_curvature", "free_damping")}}
         return changes
 
