@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -39,7 +40,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from ablation_rounds import (  # noqa: E402
     DEFAULTS,
-    DEFAULTS_0_4,
     DOCS,
     ENVS,
     FINAL_BUDGET,
@@ -50,6 +50,7 @@ from ablation_rounds import (  # noqa: E402
     ROUNDS,
     STAGES,
     SWEEP,
+    Incumbent,
     Round,
     Stage,
     ablation_variants,
@@ -220,57 +221,57 @@ def stage_section(
     settings: dict[tuple[str, str, str], Runs], stage: Stage, variants: set[str], budget: int, figures: Path
 ) -> list[str]:
     """A round's choice at ``budget`` steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its
-    own), against 0.4.0's defaults, and the rule between the two."""
+    own), against the defaults the round built on, and the rule between the two."""
     chosen = sorted(variants)
     ordinal = stage.after.ordinal
     steps = ksteps(budget)
-    lines = [
-        f"## The {ordinal} round at {steps} steps × {FINAL_SEEDS} seeds",
-        "",
-        f"The {ordinal} round's choice ({', '.join(f'`{v}`' for v in chosen)}), {steps} steps × {FINAL_SEEDS} seeds on",
-        f"each environment (`benchmarks/sweeps/ablation.yml`, group `{stage.group}`), against PPOSGD's and 0.4.0's",
-        "defaults' runs of the second stage. Against PPOSGD, the second stage's verdicts, with Holm's correction over",
-        "this stage's own comparisons (candidate × 3 environments × 2 measures). **The rule** (fixed before this",
-        f"stage's runs, as {stage.rule_as}): PPOKFAC's default becomes the candidate if",
-        "its mean AUC over 1M steps is above 0.4.0's defaults' on more of the three environments; otherwise 0.4.0's",
-        "defaults stay.",
-        "",
-    ]
+    incumbent = stage.incumbent
+    intro = (
+        f"The {ordinal} round's choice ({', '.join(f'`{v}`' for v in chosen)}), {steps} steps × {FINAL_SEEDS} seeds on"
+        f" each environment (`benchmarks/sweeps/ablation.yml`, group `{stage.group}`), against"
+        f" {incumbent.compared_with}. Against PPOSGD, the second stage's verdicts, with Holm's correction over this"
+        " stage's own comparisons (candidate × 3 environments × 2 measures). **The rule** (fixed before this stage's"
+        f" runs, as {stage.rule_as}): PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above"
+        f" {incumbent.name}' on more of the three environments; otherwise {incumbent.name} stay."
+    )
+    lines = [f"## The {ordinal} round at {steps} steps × {FINAL_SEEDS} seeds", "", *textwrap.wrap(intro, 115), ""]
     candidates = {("ppokfac", v) for v in chosen}
-    table, shown = final_rows(settings, candidates, budget, shown_baseline=DEFAULTS_0_4)
+    table, shown = final_rows(settings, candidates, budget, shown_baseline=incumbent.setting)
     if not shown:
         return lines + ["*(no runs of this stage yet)*", ""]
     lines += table
     for env, rows in shown.items():
         name = f"{stage.figures}_{env.split('-')[0].lower()}.png"
-        plot(env, rows, budget, figures / name, baseline=DEFAULTS_0_4)
+        plot(env, rows, budget, figures / name, baseline=incumbent.setting)
         lines += [f"![{env}, the {ordinal} round at {ksteps(budget)} steps](ablation/{name})", ""]
     lines += [
-        "### Against 0.4.0's defaults",
+        f"### Against {incumbent.name}",
         "",
-        *against_defaults_rows(settings, candidates, budget, (DEFAULTS_0_4, "0.4.0 defaults")),
+        *against_defaults_rows(settings, candidates, budget, (incumbent.setting, incumbent.label)),
         "### The rule's outcome",
         "",
     ]
     for variant in chosen:
-        ahead = stage_outcome(settings, variant, budget)
+        ahead = stage_outcome(settings, variant, budget, incumbent.setting)
         if ahead is None:
             lines += [f"*(`{variant}`: waiting for {FINAL_SEEDS} seeds on every environment)*", ""]
             continue
-        chosen_default = variant if _wins(ahead) else DEFAULTS_0_4[1]
+        chosen_default = variant if _wins(ahead) else incumbent.setting[1]
         lines += [
-            f"`{variant}`'s mean AUC is above 0.4.0's defaults' on {len(ahead)} of {len(ENVS)} environments"
+            f"`{variant}`'s mean AUC is above {incumbent.name}' on {len(ahead)} of {len(ENVS)} environments"
             f" ({', '.join(ahead) or 'none'}): by this stage's rule, PPOKFAC's default is **`{chosen_default}`**"
-            " (where the stages' rules differ, the rule between stages decides: \"PPOKFAC's default, from the stages\").",
+            f' (where the stages\' rules differ, the rule between stages decides: "{incumbent.heading[3:]}").',
             "",
         ]
     return lines
 
 
-def stage_outcome(settings: dict[tuple[str, str, str], Runs], variant: str, budget: int) -> list[str] | None:
-    """The environments where a stage's candidate's mean AUC is above 0.4.0's defaults' (its rule counts them),
-    or None while either has fewer than 5 seeds on some environment."""
-    found = {env: (settings.get(("ppokfac", variant, env)), settings.get((*DEFAULTS_0_4, env))) for env in ENVS}
+def stage_outcome(
+    settings: dict[tuple[str, str, str], Runs], variant: str, budget: int, incumbent: tuple[str, str]
+) -> list[str] | None:
+    """The environments where a stage's candidate's mean AUC is above ``incumbent``'s (its rule counts them), or None
+    while either has fewer than 5 seeds on some environment."""
+    found = {env: (settings.get(("ppokfac", variant, env)), settings.get((*incumbent, env))) for env in ENVS}
     runs = {env: (mine, base) for env, (mine, base) in found.items() if mine is not None and base is not None}
     if len(runs) < len(ENVS) or any(r.n < FINAL_SEEDS for pair in runs.values() for r in pair):
         return None
@@ -278,25 +279,35 @@ def stage_outcome(settings: dict[tuple[str, str, str], Runs], variant: str, budg
 
 
 def _wins(ahead: list[str]) -> bool:
-    """A stage's rule: its candidate is ahead of 0.4.0's defaults on more than half of the environments."""
+    """A stage's rule: its candidate is ahead of the defaults it is set against on more than half of the environments."""
     return len(ahead) * 2 > len(ENVS)
 
 
 def defaults_section(
     settings: dict[tuple[str, str, str], Runs], stages: Sequence[tuple[Stage, set[str]]], budget: int
 ) -> list[str]:
-    """Every stage's outcome, and the rule between stages whose candidates both win theirs."""
+    """For each defaults that stages are set against, in the order of their first stage: every stage's outcome, and
+    the rule between stages whose candidates both win theirs. Defaults none of whose stages has a candidate yet have
+    no section."""
+    incumbents = list(dict.fromkeys(stage.incumbent for stage, _ in stages))
+    lines: list[str] = []
+    for incumbent in incumbents:
+        own = [(stage, chosen) for stage, chosen in stages if stage.incumbent == incumbent]
+        if any(chosen for _, chosen in own):
+            lines += _between_stages(settings, incumbent, own, budget)
+    return lines
+
+
+def _between_stages(
+    settings: dict[tuple[str, str, str], Runs], incumbent: Incumbent, stages: Sequence[tuple[Stage, set[str]]], budget: int
+) -> list[str]:
+    """The stages set against ``incumbent``: each one's outcome, and the rule between them."""
     lines = [
-        "## PPOKFAC's default, from the stages",
+        incumbent.heading,
         "",
-        "Each stage's rule sets its candidate against 0.4.0's defaults alone. **The rule between stages** (fixed on",
-        "2026-12-17, when the sixth round's stage had its Hopper runs and 3 seeds of HalfCheetah, and before its Reacher",
-        "runs and the seventh round's stage): if the candidates of more than one stage win their rules, PPOKFAC's default",
-        "becomes the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps",
-        "against 0.4.0's defaults, the measure each round ranks by (PPOSGD's runs: the second stage's, 5 seeds; a tie:",
-        "the earlier stage's).",
+        *incumbent.between_stages,
         "",
-        "| stage | candidate | ahead of 0.4.0's defaults on | ΔAUC / PPOSGD's, mean | its rule |",
+        f"| stage | candidate | ahead of {incumbent.name} on | ΔAUC / PPOSGD's, mean | its rule |",
         "|---|---|---|---|---|",
     ]
     winners: dict[str, float] = {}
@@ -306,7 +317,7 @@ def defaults_section(
     for stage, chosen in stages:
         for variant in sorted(chosen - seen):
             seen.add(variant)
-            ahead = stage_outcome(settings, variant, budget)
+            ahead = stage_outcome(settings, variant, budget, incumbent.setting)
             if ahead is None:
                 lines.append(f"| {stage.group} | `{variant}` | *(waiting for {FINAL_SEEDS} seeds)* | | |")
                 waiting += 1
@@ -323,7 +334,7 @@ def defaults_section(
                         relative_change(
                             *(
                                 per_seed(settings[(*key, env)], budget, "auc").mean()
-                                for key in (("ppokfac", variant), DEFAULTS_0_4, PPOSGD)
+                                for key in (("ppokfac", variant), incumbent.setting, PPOSGD)
                             )
                         )
                         for env in ENVS
@@ -337,7 +348,7 @@ def defaults_section(
     if winners:
         best = max(winners, key=lambda v: winners[v])  # the first of equals: the earlier stage's
         return lines + ["", f"By the rules, PPOKFAC's default is **`{best}`**{so_far}.", ""]
-    return lines + ["", f"No decided candidate wins: PPOKFAC's default stays **`{DEFAULTS_0_4[1]}`**{so_far}.", ""]
+    return lines + ["", f"No decided candidate wins: PPOKFAC's default stays **`{incumbent.setting[1]}`**{so_far}.", ""]
 
 
 def write_page(

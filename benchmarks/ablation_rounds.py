@@ -369,27 +369,83 @@ ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EI
 
 
 @dataclass(frozen=True)
+class Incumbent:
+    """PPOKFAC's defaults that the 1M-step stages of the rounds built on them are set against, and the rule between
+    those stages.
+
+    :param setting: (algorithm, variant) of its runs
+    :param name: its name in prose, "0.4.0's defaults"
+    :param label: its name in a table's header, "0.4.0 defaults"
+    :param compared_with: whose runs a stage reads beside its own, after "against"
+    :param heading: the heading of the section that applies the rule between its stages
+    :param between_stages: that section's paragraph: the rule between its stages, fixed before their runs
+    """
+
+    setting: tuple[str, str]
+    name: str
+    label: str
+    compared_with: str
+    heading: str
+    between_stages: tuple[str, ...]
+
+
+INCUMBENT_0_4 = Incumbent(
+    DEFAULTS_0_4,
+    "0.4.0's defaults",
+    "0.4.0 defaults",
+    "PPOSGD's and 0.4.0's defaults' runs of the second stage",
+    "## PPOKFAC's default, from the stages",
+    (
+        "Each stage's rule sets its candidate against 0.4.0's defaults alone. **The rule between stages** (fixed on",
+        "2026-12-17, when the sixth round's stage had its Hopper runs and 3 seeds of HalfCheetah, and before its Reacher",
+        "runs and the seventh round's stage): if the candidates of more than one stage win their rules, PPOKFAC's default",
+        "becomes the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps",
+        "against 0.4.0's defaults, the measure each round ranks by (PPOSGD's runs: the second stage's, 5 seeds; a tie:",
+        "the earlier stage's).",
+    ),
+)
+INCUMBENT_0_6 = Incumbent(
+    DEFAULTS_0_6,
+    "0.6.0's defaults",
+    "0.6.0 defaults",
+    "PPOSGD's runs of the second stage and 0.6.0's defaults' of the seventh round's stage",
+    "## PPOKFAC's default over 0.6.0's, from the stages",
+    (
+        "Each stage over 0.6.0's defaults sets its candidate against 0.6.0's defaults alone (their 1M-step runs: the",
+        "seventh round's stage, 5 seeds). **The rule between these stages** (fixed on 2026-12-18, before any of them",
+        "had runs): if the candidates of more than one stage win their rules, PPOKFAC's default becomes the one with the",
+        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps against 0.6.0's defaults",
+        "(PPOSGD's runs: the second stage's, 5 seeds; a tie: the earlier stage's).",
+    ),
+)
+
+
+@dataclass(frozen=True)
 class Stage:
     """A round's choice at 1M steps × 5 seeds: against PPOSGD (the second stage's verdicts, a family of its own),
-    against 0.4.0's defaults, and the rule between the two.
+    against the defaults the round built on, and the rule between the two.
 
     :param group: the sweep group that holds the stage's runs
     :param after: the round whose choice it runs; the stage's section follows that round's
     :param figures: the prefix of its figures' names
     :param rule_as: the rule it follows, in "(fixed before this stage's runs, as ...)"
+    :param incumbent: the defaults its rule sets the choice against
     """
 
     group: str
     after: Round
     figures: str
     rule_as: str
+    incumbent: Incumbent = INCUMBENT_0_4
 
 
 THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one between ACKTR's two `log_std` settings")
 FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
 SIXTH_STAGE = Stage("final_damping", SIXTH_ROUND, "damping", "the third round's 1M stage")
 SEVENTH_STAGE = Stage("final_log_std_step", SEVENTH_ROUND, "log_std_step", "the third round's 1M stage")
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE)
+# its group joins ablation.yml with the change the eighth round's rule picks, if any
+EIGHTH_STAGE = Stage("final_over_0_6", EIGHTH_ROUND, "over_0_6", "the third round's 1M stage", INCUMBENT_0_6)
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

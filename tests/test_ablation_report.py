@@ -488,13 +488,14 @@ def test_every_figure_a_round_s_intro_quotes_is_read_from_the_runs(round_):
         (rounds.FOURTH_STAGE, "## The fifth round:"),
         (rounds.SIXTH_STAGE, "## PPOKFAC's default, from the stages"),
         (rounds.SEVENTH_STAGE, "## PPOKFAC's default, from the stages"),
+        (rounds.EIGHTH_STAGE, "## PPOKFAC's default over 0.6.0's, from the stages"),
     ],
-    ids=["fourth", "sixth", "seventh"],
+    ids=["fourth", "sixth", "seventh", "eighth"],
 )
 def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
-    levels = {("pposgd", "default"): 2000, rounds.DEFAULTS_0_4: 1000, ("ppokfac", "chosen"): 1500}
+    levels = {("pposgd", "default"): 2000, stage.incumbent.setting: 1000, ("ppokfac", "chosen"): 1500}
     write_levels(results, range(5), levels)
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
@@ -515,12 +516,49 @@ def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(
     ordinal = stage.after.ordinal
     heading = f"## The {ordinal} round at 1M steps"
     assert page.index(f"## The {ordinal} round:") < page.index(heading) < page.index(next_heading)
-    section = page.split(heading)[1].split(next_heading)[0]
+    section = " ".join(page.split(heading)[1].split(next_heading)[0].split())  # a paragraph's line breaks aside
     assert f"group `{stage.group}`" in section and "as the third round's 1M stage" in section
     assert "on 3 of 3 environments" in section and "default is **`chosen`**" in section
     assert (tmp_path / "ablation" / f"{stage.figures}_hopper.png").is_file()
     # no runs named for the other stages: no sections of theirs
     assert [line for line in page.splitlines() if line.startswith("## ") and "round at 1M" in line] == [f"{heading} × 5 seeds"]
+    # the rule between stages only for the defaults this stage is set against
+    assert [line for line in page.splitlines() if line.startswith("## PPOKFAC's default")] == [stage.incumbent.heading]
+
+
+def test_stages_over_0_6_are_set_against_0_6_s_defaults_and_ranked_apart_from_those_over_0_4(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    # the seventh stage's candidate became 0.6.0's defaults; "over6" is ahead of 0.4.0's defaults, behind 0.6.0's
+    sixth = rounds.DEFAULTS_0_6[1]
+    levels = {rounds.PPOSGD: 2000, rounds.DEFAULTS_0_4: 1000, rounds.DEFAULTS_0_6: 1500, ("ppokfac", "over6"): 1200}
+    write_levels(results, range(5), levels)
+    settings = ablation.load(results, 1_000_000)
+    out = tmp_path / "ablation.md"
+    stages = [(rounds.SEVENTH_STAGE, {sixth}), (rounds.EIGHTH_STAGE, {"over6"})]
+    ablation.write_page(settings, 500_000, out, set(), settings, set(), stages=stages)
+    page = out.read_text()
+    over_0_4 = page.split("## PPOKFAC's default, from the stages")[1].split("## PPOKFAC's default over 0.6.0's")[0]
+    over_0_6 = page.split("## PPOKFAC's default over 0.6.0's, from the stages")[1].split("## How to replicate")[0]
+    assert "`over6`" not in over_0_4 and f"PPOKFAC's default is **`{sixth}`**." in over_0_4
+    rows = [line for line in over_0_6.splitlines() if line.startswith("| final_over_0_6 |")]
+    # (1200 − 1500 + the same seeds' offsets) / 2002, the mean AUC of a linear rise being about half its level
+    change = np.mean(
+        [
+            (
+                np.mean(curves.per_seed(settings[("ppokfac", "over6", env)], 1_000_000, "auc"))
+                - np.mean(curves.per_seed(settings[(*rounds.DEFAULTS_0_6, env)], 1_000_000, "auc"))
+            )
+            / abs(np.mean(curves.per_seed(settings[(*rounds.PPOSGD, env)], 1_000_000, "auc")))
+            for env in rounds.ENVS
+        ]
+    )
+    assert change < 0
+    assert rows == [f"| final_over_0_6 | `over6` | 0 of 3 (none) | {change:.2f} | loses |"]
+    assert f"No decided candidate wins: PPOKFAC's default stays **`{sixth}`**." in over_0_6
+    # the stage's own section counts against 0.6.0's defaults too
+    stage = page.split("## The eighth round at 1M steps")[1].split("## PPOKFAC's default")[0]
+    assert "### Against 0.6.0's defaults" in stage and "above 0.6.0's defaults' on 0 of 3 environments" in stage
 
 
 def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_mean_relative_change(tmp_path):
