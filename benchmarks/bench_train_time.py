@@ -47,6 +47,16 @@ SETTINGS: dict[str, tuple[type, dict[str, Any]]] = {
     "PPOKFAC-report-f64": (PPOKFAC, _both_optimizers(report_settings(), float32_eigh_dim=None)),
     "PPOKFAC-async": (PPOKFAC, _both_optimizers({}, eigh_async=True)),
     "PPOKFAC-report-async": (PPOKFAC, _both_optimizers(report_settings(), eigh_async=True)),
+    # the critic fitted by Adam: as PPOSGD fits its own (10 epochs of 64 at 3e-4), and in fewer, larger steps
+    "PPOKFAC-adam-critic": (PPOKFAC, dict(critic_fit="adam")),
+    "PPOKFAC-adam-critic-10x512": (
+        PPOKFAC,
+        dict(critic_fit="adam", n_critic_epochs=10, critic_batch_size=512, critic_learning_rate=2e-3),
+    ),
+    "PPOKFAC-adam-critic-5x512": (
+        PPOKFAC,
+        dict(critic_fit="adam", n_critic_epochs=5, critic_batch_size=512, critic_learning_rate=3e-3),
+    ),
     "PPOSGD": (PPOSGD, {}),
     "ACKTR": (ACKTR, {}),
     "ACKTR-report": (ACKTR, report_settings()),

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from scipy import stats as scipy_stats
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
@@ -645,3 +646,43 @@ def test_the_report_reads_only_its_own_sweep_s_settings(tmp_path):
     spec.write_text("groups:\n  g:\n    algos: [ppokfac]\n    envs: [Hopper-v5]\n    seeds: [0]\n    n_timesteps: 1000000\n")
     only = {(run.algo, run.variant) for run in sweep.load_sweep(spec, None)}
     assert set(report.load(tmp_path, only)) == {("ppokfac", "default", "Hopper-v5")}
+
+
+def test_the_critic_fit_benchmark_s_targets_are_sb3_s_gae_returns():
+    """benchmarks/critic_fit.py computes each batch's value targets itself: they must be what SB3's RolloutBuffer
+    computes from the same values, rewards, episode starts and last done."""
+    from gymnasium import spaces
+    from stable_baselines3.common.buffers import RolloutBuffer
+
+    critic_fit = _module("critic_fit")
+    rng = np.random.default_rng(0)
+    n = 64
+    rewards, values = rng.normal(size=n).astype(np.float32), rng.normal(size=n).astype(np.float32)
+    starts = (rng.random(n) < 0.1).astype(np.float32)
+    starts[0] = 1.0
+    buffer = RolloutBuffer(n, spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (1,)), gamma=0.99, gae_lambda=0.95)
+    for t in range(n):
+        buffer.add(
+            np.zeros((1, 2)),
+            np.zeros((1, 1)),
+            rewards[t : t + 1],
+            starts[t : t + 1],
+            torch.tensor([values[t]]),
+            torch.zeros(1),
+        )
+    for last_done in (0.0, 1.0):
+        buffer.compute_returns_and_advantage(torch.tensor([0.7]), np.array([last_done]))
+        ours = critic_fit.gae_returns(values.astype(np.float64), 0.7, rewards, starts, last_done)
+        np.testing.assert_allclose(ours, buffer.returns[:, 0], rtol=1e-5, atol=1e-5)
+
+
+def test_the_train_time_benchmark_s_adam_critics_are_fitted_as_named():
+    bench = _module("bench_train_time")
+    expected = {"PPOKFAC-adam-critic": (10, 64, 3e-4), "PPOKFAC-adam-critic-10x512": (10, 512, 2e-3)}
+    expected["PPOKFAC-adam-critic-5x512"] = (5, 512, 3e-3)
+    for name, (epochs, batch, lr) in expected.items():
+        cls, kwargs = bench.SETTINGS[name]
+        model = cls("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+        assert isinstance(model.critic_optimizer, torch.optim.Adam)
+        assert (model.n_critic_epochs, model.critic_batch_size) == (epochs, batch)
+        assert model.critic_optimizer.param_groups[0]["lr"] == pytest.approx(lr)
