@@ -208,6 +208,15 @@ def round_section(
     lines += ["| variant | " + " | ".join(ENVS) + " | mean |", "|---|" + "---|" * (len(ENVS) + 1)]
     for variant, mean in sorted(complete.items(), key=lambda item: -item[1]):
         lines.append(f"| {variant} | " + " | ".join(f"{ranking[variant][e]:.2f}" for e in ENVS) + f" | {mean:.2f} |")
+    if round_.train_time_bound is not None:
+        ratios = round_.train_time_ratios or {}
+        unmeasured = sorted(set(complete) - set(ratios))
+        if unmeasured:
+            return lines + ["", f"*(waiting for the `train()` benchmark of {', '.join(unmeasured)})*", ""]
+        complete = {v: mean for v, mean in complete.items() if ratios[v] <= round_.train_time_bound}
+        if not complete:
+            bound = f"{round_.train_time_bound:g}"
+            return lines + ["", f"By the rule, no change goes on: none stays within {bound} of PPOSGD's `train()`.", ""]
     best = max(complete, key=lambda v: complete[v])
     outcome = (
         f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage."

@@ -8,6 +8,8 @@ tables that apply the rules are in ablation_tables.py, the page in ablation.py.
 
 from __future__ import annotations
 
+import csv
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +21,7 @@ from curves import Runs, at, critic_and_std, fmt, kl_quartiles, per_seed, std_sh
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
 DIAGNOSTICS = ROOT / "benchmarks" / "results" / "diagnostics"
+CRITIC_FIT_RESULTS = ROOT / "benchmarks" / "results" / "critic_fit"
 SWEEP = ROOT / "benchmarks" / "sweeps" / "ablation.yml"
 DOCS = ROOT / "docs"
 ENVS = ("Reacher-v5", "Hopper-v5", "HalfCheetah-v5")
@@ -96,6 +99,9 @@ class Round:
     :param seeds: the round's seeds: a change's runs of other seeds (a later stage's) stay out of its tests and rule
     :param facts: the figures the intro quotes, read from the runs: ``{name}`` in the intro becomes ``facts(runs)[name]``
     :param budget: the steps its runs are read up to; None: the screen's
+    :param train_time_bound: where the rule admits only changes whose ``train()`` takes at most this fraction of
+        PPOSGD's; None: every change
+    :param train_time_ratios: each change's ``train()`` as a fraction of PPOSGD's, as measured so far
     """
 
     group: str
@@ -107,6 +113,8 @@ class Round:
     seeds: frozenset[int] = frozenset({0, 1, 2})
     facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]] = lambda settings: {}
     budget: int | None = None
+    train_time_bound: float | None = None
+    train_time_ratios: dict[str, float] | None = None
 
 
 THIRD_ROUND = Round(
@@ -365,7 +373,114 @@ EIGHTH_ROUND = Round(
     ),
     facts=_slow_per_sample,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND)
+
+
+def _reacher_window(path: Path, start: int, stop: int) -> tuple[float, float] | None:
+    """A run's mean return over (start, stop] and its critic's median explained variance on each new batch there."""
+    if not path.is_file():
+        return None
+    with open(path) as file:
+        rows = [r for r in csv.DictReader(file) if start < int(r["timesteps"]) <= stop and r["mean_return"]]
+    if not rows:
+        return None
+    explained = [float(r["explained_variance"]) for r in rows if r.get("explained_variance") not in (None, "", "nan")]
+    return float(np.mean([float(r["mean_return"]) for r in rows])), float(np.median(explained)) if explained else math.nan
+
+
+def _critic_fit_proxy() -> dict[str, str]:
+    """The rows of benchmarks/results/critic_fit/reacher_s0.md: each critic fit's explained variance of each new batch
+    and its time, as text."""
+    path = CRITIC_FIT_RESULTS / "reacher_s0.md"
+    rows = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if len(cells) == 4 and cells[3].isdigit():
+                rows[cells[0]] = (cells[1], int(cells[3]))
+    reference = rows.get("kfac_5", (None, 0))[1]
+    facts = {}
+    for name in ("kfac_5", "kfac_25", "kfac_5x512", "adam_10x64", "adam_10x512_lr_2e-3", "adam_5x512_lr_3e-3"):
+        if name not in rows or not reference:
+            facts[f"proxy_{name}"] = "(not measured)"
+            continue
+        explained, ms = rows[name]
+        facts[f"proxy_{name}"] = f"{explained} ({ms / reference:.1f} times the time of 0.6.0's fit)"
+    return facts
+
+
+def _reacher_critic_diagnosis(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Reacher, seeds 0-1: the mean return over 300k-400k steps and the critic's median explained variance on each
+    new batch over 200k-400k, for 0.6.0's defaults and PPOSGD (their 1M-step runs) and the diagnosis's critics."""
+    sources = {
+        "defaults": (RESULTS, *DEFAULTS_0_6, 1_000_000),
+        "pposgd": (RESULTS, *PPOSGD, 1_000_000),
+        "adam": (DIAGNOSTICS, "ppokfac", "adam_critic", 400_000),
+        "adam_10x512": (DIAGNOSTICS, "ppokfac", "adam_critic_10x512_lr_2e-3", 400_000),
+        "adam_5x512": (DIAGNOSTICS, "ppokfac", "adam_critic_5x512_lr_3e-3", 400_000),
+        "epochs_10": (DIAGNOSTICS, "ppokfac", "n_epochs_10", 400_000),
+    }
+    facts = _critic_fit_proxy()
+    for name, (folder, algo, variant, steps) in sources.items():
+        paths = [folder / f"{algo}__Reacher-v5__{variant}__{steps // 1000}k__s{seed}.csv" for seed in (0, 1)]
+        returns = [_reacher_window(p, 300_000, 400_000) for p in paths]
+        explained = [_reacher_window(p, 200_000, 400_000) for p in paths]
+        found = [(r[0], e[1]) for r, e in zip(returns, explained) if r is not None and e is not None]
+        if not found:
+            facts[f"reacher_{name}"] = "(no runs)"
+            continue
+        ev = [e for _, e in found if math.isfinite(e)]
+        notes = [f"EV {np.mean(ev):.3f}" if ev else "no EV recorded"]
+        seeds = [seed for seed, r, e in zip((0, 1), returns, explained) if r is not None and e is not None]
+        notes += [] if len(seeds) == 2 else [f"seed {seeds[0]} only"]
+        facts[f"reacher_{name}"] = f"{fmt(float(np.mean([r for r, _ in found])))} ({'; '.join(notes)})"
+    return facts
+
+
+# the ninth round's changes: train() as a fraction of PPOSGD's, from benchmarks/bench_train_time.py on a quiet machine
+# (docs/benchmarks.md); a change not yet measured is not yet admitted by the round's rule
+NINTH_ROUND_TRAIN_TIMES: dict[str, float] = {}
+
+
+def _train_times_text() -> str:
+    if not NINTH_ROUND_TRAIN_TIMES:
+        return "not measured yet"
+    return "; ".join(f"`{variant}` {ratio:.3f}" for variant, ratio in sorted(NINTH_ROUND_TRAIN_TIMES.items()))
+
+
+NINTH_ROUND = Round(
+    "screen_adam_critic",
+    "ninth",
+    DEFAULTS_0_6,
+    "0.6.0 defaults",
+    "the critic fitted by Adam",
+    (
+        "Every K-FAC setting of the ablation ends its 1M steps on Reacher between −5.0 and −6.7 (mean over 900k–1M),",
+        "PPOSGD at −4.1, and the gap opens after 200k steps, where the policy's std is already below 0.06: the mean",
+        "policy stops short. A diagnosis (`benchmarks/sweeps/diagnose_reacher_ceiling.yml`, Reacher-v5, seeds 0–1,",
+        "400k steps; the mean return over 300k–400k and the critic's median explained variance of each new batch over",
+        "200k–400k): 0.6.0's defaults {reacher_defaults}; PPOSGD {reacher_pposgd}; the critic fitted by Adam as",
+        "PPOSGD fits its own, 10 epochs of 64 at 3e-4, {reacher_adam}; by Adam in 10 epochs of 512 at 2e-3",
+        "{reacher_adam_10x512}; in 5 epochs of 512 at 3e-3 {reacher_adam_5x512}; 10 K-FAC epochs of the actor instead",
+        "of 2 {reacher_epochs_10}. Apart from the policy (`benchmarks/critic_fit.py`: a fresh critic fitted along the",
+        "rollouts of a 300k-step run of 0.6.0's defaults, seed 0; the median explained variance of each new batch over",
+        "the last two thirds): 0.6.0's 5 whole-batch K-FAC steps {proxy_kfac_5}; 25 of them, the ACKTR code's count,",
+        "{proxy_kfac_25}; 5 epochs of 4 K-FAC steps on 512 {proxy_kfac_5x512}; Adam 10 × 64 {proxy_adam_10x64};",
+        "10 × 512 at 2e-3 {proxy_adam_10x512_lr_2e-3}; 5 × 512 at 3e-3 {proxy_adam_5x512_lr_3e-3}. Adam's critic as",
+        "PPOSGD fits it costs 0.6–0.9 of PPOSGD's `train()` (the screen's `adam_critic+delta_0.01+log_std_damping`),",
+        "above the issue's bound of 0.15. The changes (`benchmarks/sweeps/ablation.yml`, group `screen_adam_critic`),",
+        "over 0.6.0's defaults: the critic fitted by Adam in 10 epochs of 512 at 2e-3, and in 5 epochs of 512 at 3e-3.",
+        "",
+        "Each is tested against the first {budget} steps of 0.6.0's defaults' 1M-step runs (the seventh round's stage,",
+        "every seed they have), a family of its own. **The rule** (fixed before the round's runs): of the changes whose",
+        "`train()` takes at most 0.15 of PPOSGD's (`benchmarks/bench_train_time.py` on Hopper-v5, nothing else running:",
+        "{train_times}), the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to",
+        "a 1M-step, 5-seed stage, if that mean is above 0; otherwise none does.",
+    ),
+    facts=lambda settings: {**_reacher_critic_diagnosis(settings), "train_times": _train_times_text()},
+    train_time_bound=0.15,
+    train_time_ratios=NINTH_ROUND_TRAIN_TIMES,
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND, NINTH_ROUND)
 
 
 @dataclass(frozen=True)
@@ -443,9 +558,10 @@ THIRD_STAGE = Stage(THIRD_ROUND_FINAL_GROUP, THIRD_ROUND, "over_0_4", "the one b
 FOURTH_STAGE = Stage("final_over_delta_0_02", FOURTH_ROUND, "over_delta_0_02", "the third round's 1M stage")
 SIXTH_STAGE = Stage("final_damping", SIXTH_ROUND, "damping", "the third round's 1M stage")
 SEVENTH_STAGE = Stage("final_log_std_step", SEVENTH_ROUND, "log_std_step", "the third round's 1M stage")
-# its group joins ablation.yml with the change the eighth round's rule picks, if any
+# their groups join ablation.yml with the change their round's rule picks, if any
 EIGHTH_STAGE = Stage("final_over_0_6", EIGHTH_ROUND, "over_0_6", "the third round's 1M stage", INCUMBENT_0_6)
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE)
+NINTH_STAGE = Stage("final_adam_critic", NINTH_ROUND, "adam_critic", "the third round's 1M stage", INCUMBENT_0_6)
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

@@ -653,3 +653,33 @@ def test_the_eighth_round_quotes_the_window_means_kls_and_batch_size_runs_from_t
     assert facts["kl_reacher"] == facts["kl_hopper"] == "0.0150, PPOSGD's 0.0300"
     # AUC over 500k: the mean of level + t/1e5 over the grid 10k, 20k, ..., 500k is level + 2.55
     assert facts["batch_hopper"] == facts["batch_halfcheetah"] == "303 against 103, 2 seeds"
+
+
+def test_a_round_with_a_train_time_bound_admits_only_the_changes_measured_within_it(tmp_path):
+    import dataclasses
+
+    results = tmp_path / "runs"
+    results.mkdir()
+    # PPOSGD's AUC 510 at 500k, 0.6.0's defaults' 255; "fast" +127.5, "slow" +255 (the larger mean ΔAUC / PPOSGD's)
+    for env in rounds.ENVS:
+        for seed in range(3):
+            jitter = seed - 1
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)
+            write_run(results, *rounds.DEFAULTS_0_6, env, seed, 1_000_000, 1000 + jitter)
+            write_run(results, "ppokfac", "slow", env, seed, 500_000, 1000 + jitter)
+            write_run(results, "ppokfac", "fast", env, seed, 500_000, 750 + jitter)
+    settings = ablation.load(results, 500_000)
+
+    def outcome(ratios: dict[str, float]) -> str:
+        round_ = dataclasses.replace(rounds.NINTH_ROUND, train_time_ratios=ratios)
+        out = tmp_path / "ablation.md"
+        ablation.write_page(settings, 500_000, out, set(), rounds=[(round_, {"slow", "fast"})])
+        section = out.read_text().split("### The ninth round's outcome")[1]
+        assert "| slow | 0.50 | 0.50 | 0.50 | 0.50 |" in section and "| fast | 0.25 | 0.25 | 0.25 | 0.25 |" in section
+        return section.split("\n\n")[2]
+
+    assert outcome({"slow": 0.10}) == "*(waiting for the `train()` benchmark of fast)*"
+    assert outcome({"slow": 0.10, "fast": 0.05}) == "By the rule, **slow** goes on to the 1M-step, 5-seed stage."
+    # over the bound: the faster change goes on although its mean is smaller
+    assert outcome({"slow": 0.16, "fast": 0.15}) == "By the rule, **fast** goes on to the 1M-step, 5-seed stage."
+    assert outcome({"slow": 0.2, "fast": 0.3}).startswith("By the rule, no change goes on: none stays within 0.15")

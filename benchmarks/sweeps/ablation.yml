@@ -336,6 +336,32 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.02}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
+  # The ninth round: the critic fitted by Adam in fewer, larger steps than PPOSGD's own (10 x 64 at 3e-4), over 0.6.0's
+  # defaults: on Reacher every K-FAC setting stops short of PPOSGD after 200k steps, and Adam's critic did not
+  # (benchmarks/sweeps/diagnose_reacher_ceiling.yml; docs/ablation.md, "The ninth round"). Tested against the first 500k
+  # steps of the seventh round's 1M-step runs; the rule, fixed before the round's runs: as the third round's, among the
+  # changes whose train() stays within 0.15 of PPOSGD's (benchmarks/bench_train_time.py, nothing else running).
+  screen_adam_critic:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic_10x512+delta_0.01+free_damping_0.2:
+        critic_fit: adam
+        n_critic_epochs: 10
+        critic_batch_size: 512
+        critic_learning_rate: 0.002
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+      adam_critic_5x512+delta_0.01+free_damping_0.2:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
