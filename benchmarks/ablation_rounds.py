@@ -388,24 +388,16 @@ def _reacher_window(path: Path, start: int, stop: int) -> tuple[float, float] | 
 
 
 def _critic_fit_proxy() -> dict[str, str]:
-    """The rows of benchmarks/results/critic_fit/reacher_s0.md: each critic fit's explained variance of each new batch
-    and its time, as text."""
+    """Each critic fit's explained variance of each new batch, from benchmarks/results/critic_fit/reacher_s0.md."""
     path = CRITIC_FIT_RESULTS / "reacher_s0.md"
     rows = {}
     if path.is_file():
         for line in path.read_text().splitlines():
             cells = [c.strip() for c in line.strip("|").split("|")]
-            if len(cells) == 4 and cells[3].isdigit():
-                rows[cells[0]] = (cells[1], int(cells[3]))
-    reference = rows.get("kfac_5", (None, 0))[1]
-    facts = {}
-    for name in ("kfac_5", "kfac_25", "kfac_5x512", "adam_10x64", "adam_10x512_lr_2e-3", "adam_5x512_lr_3e-3"):
-        if name not in rows or not reference:
-            facts[f"proxy_{name}"] = "(not measured)"
-            continue
-        explained, ms = rows[name]
-        facts[f"proxy_{name}"] = f"{explained} ({ms / reference:.1f} times the time of 0.6.0's fit)"
-    return facts
+            if line.startswith("|") and len(cells) == 4 and cells[3].isdigit():
+                rows[cells[0]] = cells[1]
+    names = ("kfac_5", "kfac_25", "kfac_5x512", "adam_10x64", "adam_10x512_lr_2e-3", "adam_5x512_lr_3e-3")
+    return {f"proxy_{name}": rows.get(name, "(not measured)") for name in names}
 
 
 def _reacher_critic_diagnosis(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:

@@ -8,8 +8,9 @@
 # as PPOSGD fits its own (10 epochs of 64 at 3e-4: 320 steps per batch), costs about ten K-FAC critics' time in train();
 # group reacher_critic also runs two Adam critics at a fraction of that (40 and 20 steps of 512, lr 2e-3 and 3e-3): on
 # the rollouts of a 300k-step run of 0.6.0's defaults (seed 0), a fresh critic fitted each way along them explained
-# 0.979 and 0.973 of the variance of each new batch's targets (median over the last two thirds), the 0.6.0 critic 0.951
-# and Adam's 10 x 64 0.983, each new batch's targets from the critic's own values (GAE).
+# 0.979 and 0.973 of the variance of each new batch's targets (median over the last two thirds), the 0.6.0 critic 0.954
+# and Adam's 10 x 64 0.983, each new batch's targets from the critic's own values (GAE; benchmarks/critic_fit.py,
+# benchmarks/results/critic_fit/reacher_s0.md).
 #
 #   python benchmarks/sweep.py benchmarks/sweeps/diagnose_reacher_ceiling.yml --results benchmarks/results/diagnostics
 
