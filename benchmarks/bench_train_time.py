@@ -125,15 +125,18 @@ def main() -> None:
         "PPOKFAC-report-f64": "2 joint K-FAC steps",
         "PPOKFAC-async": "2 + 5 critic K-FAC steps",
         "PPOKFAC-report-async": "2 joint K-FAC steps",
+        "PPOKFAC-adam-critic": "2 + 320 critic Adam steps on 64",
+        "PPOKFAC-adam-critic-10x512": "2 + 40 critic Adam steps on 512",
+        "PPOKFAC-adam-critic-5x512": "2 + 20 critic Adam steps on 512",
         "PPOSGD": "320 Adam steps on 64",
         "ACKTR": "1 + 5 critic K-FAC steps",
         "ACKTR-report": "1 joint K-FAC step",
     }
     medians = {name: statistics.median(series) for name, series in times.items()}
-    print(f"{'algorithm':<19} {'updates per iteration':<26} {'train() median':>15} {'min':>9} {'max':>9} {'total':>9}")
+    print(f"{'algorithm':<27} {'updates per iteration':<32} {'train() median':>15} {'min':>9} {'max':>9} {'total':>9}")
     for name, series in times.items():
         print(
-            f"{name:<19} {updates[name]:<26} {1e3 * medians[name]:>12.1f} ms {1e3 * min(series):>6.1f} ms "
+            f"{name:<27} {updates[name]:<32} {1e3 * medians[name]:>12.1f} ms {1e3 * min(series):>6.1f} ms "
             f"{1e3 * max(series):>6.1f} ms {sum(series):>7.2f} s"
         )
     for name in medians:

@@ -598,10 +598,11 @@ def test_the_train_time_benchmark_s_float64_contenders_decompose_every_factor_in
         assert cls is PPOKFAC and all(opt.float32_eigh_dim is None for opt in optimizers)
         assert (model.critic_fit == "joint") == (name == "PPOKFAC-report-f64")
     command = [sys.executable, str(BENCHMARKS / "bench_train_time.py"), "--env", "Pendulum-v1", "--iterations", "1"]
-    command += ["--warmup", "1", "--settings", "PPOKFAC", "PPOKFAC-f64", "PPOSGD"]
+    command += ["--warmup", "1", "--settings", "PPOKFAC", "PPOKFAC-f64", "PPOKFAC-adam-critic-5x512", "PPOSGD"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-4000:]
     assert "ratio PPOKFAC/PPOSGD" in done.stdout and "ratio PPOKFAC-f64/PPOSGD" in done.stdout
+    assert "ratio PPOKFAC-adam-critic-5x512/PPOSGD" in done.stdout
 
 
 def test_the_learning_tests_script_measures_a_case_as_its_test_does():
