@@ -430,7 +430,11 @@ def _reacher_critic_diagnosis(settings: dict[tuple[str, str, str], Runs]) -> dic
 
 # the ninth round's changes: train() as a fraction of PPOSGD's, from benchmarks/bench_train_time.py on a quiet machine
 # (docs/benchmarks.md); a change not yet measured is not yet admitted by the round's rule
-NINTH_ROUND_TRAIN_TIMES: dict[str, float] = {}
+# (2026-12-18, two runs on an AMD EPYC 2-core VM: the larger ratio of the two; docs/benchmarks.md)
+NINTH_ROUND_TRAIN_TIMES: dict[str, float] = {
+    "adam_critic_10x512+delta_0.01+free_damping_0.2": 0.126,
+    "adam_critic_5x512+delta_0.01+free_damping_0.2": 0.080,
+}
 
 
 def _train_times_text() -> str:
