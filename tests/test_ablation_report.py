@@ -45,6 +45,15 @@ def write_levels(results: Path, seeds: Iterable[int], levels: dict[tuple[str, st
                 write_run(results, algo, variant, env, seed, 1_000_000, level + seed)
 
 
+def write_jittered(results: Path, levels: dict[tuple[str, str], tuple[float, int]]) -> None:
+    """Runs of each (algorithm, variant) on every environment of the ablation, seeds 0-2 at ``level + seed - 1``, of
+    the given length: ``levels`` maps each to (level, n_timesteps)."""
+    for env in rounds.ENVS:
+        for seed in range(3):
+            for (algo, variant), (level, n_timesteps) in levels.items():
+                write_run(results, algo, variant, env, seed, n_timesteps, level + seed - 1)
+
+
 def test_measures_come_from_the_whole_curve():
     timesteps = np.arange(2048, 500_001 + 2048, 2048, dtype=float)
     curve = (timesteps, timesteps / 1000)  # return = thousands of steps
@@ -176,13 +185,9 @@ def test_the_third_round_tests_changes_against_0_4_0_s_defaults_and_picks_by_its
     results = tmp_path / "runs"
     results.mkdir()
     baseline = rounds.DEFAULTS_0_4[1]
-    for env in rounds.ENVS:
-        for seed in range(3):
-            jitter = seed - 1
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)  # AUC 510 at 500k
-            write_run(results, "ppokfac", baseline, env, seed, 1_000_000, 1000 + jitter)  # AUC 255
-            write_run(results, "ppokfac", "better", env, seed, 500_000, 1000 + jitter)  # AUC 510: +255
-            write_run(results, "ppokfac", "worse", env, seed, 500_000, 250 + jitter)  # AUC 127.5: −127.5
+    # AUC at 500k: PPOSGD 510, 0.4.0's defaults 255, "better" 510 (+255), "worse" 127.5 (−127.5)
+    levels = {rounds.PPOSGD: (2000, 1_000_000), rounds.DEFAULTS_0_4: (1000, 1_000_000)}
+    write_jittered(results, {**levels, ("ppokfac", "better"): (1000, 500_000), ("ppokfac", "worse"): (250, 500_000)})
     sweep_file = tmp_path / "ablation.yml"
     sweep_file.write_text(
         "groups:\n  screen:\n    n_timesteps: 500000\n    variants:\n      screened: {}\n"
@@ -661,13 +666,8 @@ def test_a_round_with_a_train_time_bound_admits_only_the_changes_measured_within
     results = tmp_path / "runs"
     results.mkdir()
     # PPOSGD's AUC 510 at 500k, 0.6.0's defaults' 255; "fast" +127.5, "slow" +255 (the larger mean ΔAUC / PPOSGD's)
-    for env in rounds.ENVS:
-        for seed in range(3):
-            jitter = seed - 1
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, 2000 + jitter)
-            write_run(results, *rounds.DEFAULTS_0_6, env, seed, 1_000_000, 1000 + jitter)
-            write_run(results, "ppokfac", "slow", env, seed, 500_000, 1000 + jitter)
-            write_run(results, "ppokfac", "fast", env, seed, 500_000, 750 + jitter)
+    levels = {rounds.PPOSGD: (2000, 1_000_000), rounds.DEFAULTS_0_6: (1000, 1_000_000)}
+    write_jittered(results, {**levels, ("ppokfac", "slow"): (1000, 500_000), ("ppokfac", "fast"): (750, 500_000)})
     settings = ablation.load(results, 500_000)
 
     def outcome(ratios: dict[str, float]) -> str:
