@@ -375,16 +375,18 @@ EIGHTH_ROUND = Round(
 )
 
 
-def _reacher_window(path: Path, start: int, stop: int) -> tuple[float, float] | None:
-    """A run's mean return over (start, stop] and its critic's median explained variance on each new batch there."""
+def _reacher_window(path: Path) -> tuple[float, float] | None:
+    """A Reacher diagnosis run's mean return over 300k-400k steps and its critic's median explained variance on each
+    new batch over 200k-400k (NaN where it recorded none); None without a run or a return in the window."""
     if not path.is_file():
         return None
     with open(path) as file:
-        rows = [r for r in csv.DictReader(file) if start < int(r["timesteps"]) <= stop and r["mean_return"]]
-    if not rows:
+        rows = [r for r in csv.DictReader(file) if 200_000 < int(r["timesteps"]) <= 400_000 and r["mean_return"]]
+    returns = [float(r["mean_return"]) for r in rows if int(r["timesteps"]) > 300_000]
+    if not returns:
         return None
     explained = [float(r["explained_variance"]) for r in rows if r.get("explained_variance") not in (None, "", "nan")]
-    return float(np.mean([float(r["mean_return"]) for r in rows])), float(np.median(explained)) if explained else math.nan
+    return float(np.mean(returns)), float(np.median(explained)) if explained else math.nan
 
 
 def _critic_fit_proxy() -> dict[str, str]:
@@ -413,34 +415,33 @@ def _reacher_critic_diagnosis(settings: dict[tuple[str, str, str], Runs]) -> dic
     }
     facts = _critic_fit_proxy()
     for name, (folder, algo, variant, steps) in sources.items():
-        paths = [folder / f"{algo}__Reacher-v5__{variant}__{steps // 1000}k__s{seed}.csv" for seed in (0, 1)]
-        returns = [_reacher_window(p, 300_000, 400_000) for p in paths]
-        explained = [_reacher_window(p, 200_000, 400_000) for p in paths]
-        found = [(r[0], e[1]) for r, e in zip(returns, explained) if r is not None and e is not None]
+        windows = {
+            seed: _reacher_window(folder / f"{algo}__Reacher-v5__{variant}__{steps // 1000}k__s{seed}.csv") for seed in (0, 1)
+        }
+        found = {seed: window for seed, window in windows.items() if window is not None}
         if not found:
             facts[f"reacher_{name}"] = "(no runs)"
             continue
-        ev = [e for _, e in found if math.isfinite(e)]
+        ev = [e for _, e in found.values() if math.isfinite(e)]
         notes = [f"EV {np.mean(ev):.3f}" if ev else "no EV recorded"]
-        seeds = [seed for seed, r, e in zip((0, 1), returns, explained) if r is not None and e is not None]
-        notes += [] if len(seeds) == 2 else [f"seed {seeds[0]} only"]
-        facts[f"reacher_{name}"] = f"{fmt(float(np.mean([r for r, _ in found])))} ({'; '.join(notes)})"
+        notes += [] if len(found) == 2 else [f"seed {next(iter(found))} only"]
+        facts[f"reacher_{name}"] = f"{fmt(float(np.mean([r for r, _ in found.values()])))} ({'; '.join(notes)})"
     return facts
 
 
-# the ninth round's changes: train() as a fraction of PPOSGD's, from benchmarks/bench_train_time.py on a quiet machine
-# (docs/benchmarks.md); a change not yet measured is not yet admitted by the round's rule
-# (2026-12-18, two runs on an AMD EPYC 2-core VM: the larger ratio of the two; docs/benchmarks.md)
+# the ninth round's changes: train() as a fraction of PPOSGD's, from benchmarks/bench_train_time.py with nothing else
+# running (2026-12-18, two runs on a 2-core AMD EPYC VM: the larger ratio of the two; docs/benchmarks.md); a change
+# not yet measured is not yet admitted by the round's rule
 NINTH_ROUND_TRAIN_TIMES: dict[str, float] = {
     "adam_critic_10x512+delta_0.01+free_damping_0.2": 0.126,
     "adam_critic_5x512+delta_0.01+free_damping_0.2": 0.080,
 }
 
 
-def _train_times_text() -> str:
-    if not NINTH_ROUND_TRAIN_TIMES:
+def _train_times_text(ratios: dict[str, float]) -> str:
+    if not ratios:
         return "not measured yet"
-    return "; ".join(f"`{variant}` {ratio:.3f}" for variant, ratio in sorted(NINTH_ROUND_TRAIN_TIMES.items()))
+    return "; ".join(f"`{variant}` {ratio:.3f}" for variant, ratio in sorted(ratios.items()))
 
 
 NINTH_ROUND = Round(
@@ -472,7 +473,7 @@ NINTH_ROUND = Round(
         "{train_times}), the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to",
         "a 1M-step, 5-seed stage, if that mean is above 0; otherwise none does.",
     ),
-    facts=lambda settings: {**_reacher_critic_diagnosis(settings), "train_times": _train_times_text()},
+    facts=lambda settings: {**_reacher_critic_diagnosis(settings), "train_times": _train_times_text(NINTH_ROUND_TRAIN_TIMES)},
     train_time_bound=0.15,
     train_time_ratios=NINTH_ROUND_TRAIN_TIMES,
 )

@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sb3_kfac import KFACOptimizer
-from sb3_kfac.common.critic import CRITIC_KFAC_DEFAULTS
+from sb3_kfac.common.critic import ADAM_MAX_GRAD_NORM, CRITIC_KFAC_DEFAULTS, make_critic_optimizer
 from sb3_kfac.common.fisher import critic_fisher_losses
 
 # name -> (optimizer, learning rate, epochs, samples per step (None: the whole batch), K-FAC settings over the critic's)
@@ -124,11 +124,8 @@ def follow(rollouts: list[dict[str, Any]], method: str, seed: int = 0) -> dict[s
     variance of each new batch (before the fit) and of the batch it was fitted to, and the mean time of a fit."""
     kind, lr, epochs, batch_size, kfac_kwargs = METHODS[method]
     net = value_network(rollouts[0]["obs"].shape[1], seed)
-    optimizer: torch.optim.Optimizer
-    if kind == "kfac":
-        optimizer = KFACOptimizer(net, lr=lr, **{**CRITIC_KFAC_DEFAULTS, **kfac_kwargs})
-    else:
-        optimizer = torch.optim.Adam(net.parameters(), lr=lr, eps=1e-5)  # SB3's PPO's eps
+    # the package's critic optimizers, over a bare value network in place of a policy
+    optimizer = make_critic_optimizer(net, kind, list(net.parameters()), lr, {**CRITIC_KFAC_DEFAULTS, **kfac_kwargs})  # type: ignore[arg-type]
     generator = torch.Generator().manual_seed(seed)
     new, fitted, seconds = [], [], 0.0
     for rollout in rollouts:
@@ -153,7 +150,7 @@ def follow(rollouts: list[dict[str, Any]], method: str, seed: int = 0) -> dict[s
                 optimizer.zero_grad()
                 loss.backward()
                 if kind == "adam":
-                    torch.nn.utils.clip_grad_norm_(net.parameters(), 0.5)  # as sb3_kfac's Adam critic
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), ADAM_MAX_GRAD_NORM)  # as fit_critic does
                 optimizer.step()
         seconds += time.perf_counter() - start
         with torch.no_grad():
