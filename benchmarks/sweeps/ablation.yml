@@ -362,6 +362,24 @@ groups:
         critic_learning_rate: 0.003
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+  # The eighth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The eighth round's outcome"), against PPOSGD
+  # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
+  # runs, as the third round's 1M stage: PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above
+  # 0.6.0's defaults' on more of the three environments; where several stages over 0.6.0 win, the rule between them
+  # decides (docs/ablation.md, "PPOKFAC's default over 0.6.0's, from the stages"). Reacher first: the round's weakest.
+  final_over_0_6:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      kfac_critic_5+delta_0.02+free_damping_0.2:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
