@@ -53,14 +53,15 @@ class AcktrRule:
     """A rule between two of ACKTR's settings at 1M steps, fixed before the challenger's runs: ACKTR's default becomes
     the challenger if its mean AUC is higher than the incumbent's on more of the three environments.
 
-    :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise
+    :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise, or an earlier rule: the
+        variant that rule takes (this rule waits for it)
     :param challenger: the variant tested against it
     :param between: what the two settings are, after "Between ACKTR's"
     :param before: whose runs the rule was written down before, after "written down before"
     :param challenger_name: the challenger, as the sentence that counts its environments names it
     """
 
-    incumbent: str
+    incumbent: str | AcktrRule
     challenger: str
     between: str
     before: str

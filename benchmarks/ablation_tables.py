@@ -238,25 +238,50 @@ def ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
     ]
 
 
-def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> list[str]:
-    """One of ACKTR's rules between two settings (``AcktrRule``), read on the seeds it was written for."""
+def acktr_choice(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> str | None:
+    """The variant one of ACKTR's rules takes, read on the seeds it was written for; None while it waits for runs."""
+    incumbent = rule.incumbent if isinstance(rule.incumbent, str) else acktr_choice(settings, budget, rule.incumbent)
+    if incumbent is None:
+        return None
+    ahead = _acktr_ahead(settings, budget, incumbent, rule.challenger)
+    if ahead is None:
+        return None
+    return rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
+
+
+def _acktr_ahead(settings: dict[tuple[str, str, str], Runs], budget: int, incumbent: str, challenger: str) -> list[str] | None:
+    """The environments where the challenger's mean AUC is above the incumbent's; None until each has its seeds."""
     # later seeds of a setting (final_acktr_evaluated's) leave it as it was
     runs = {
         (v, env): None if found is None else found.only(ACKTR_RULE_SEEDS)
-        for v in (rule.incumbent, rule.challenger)
+        for v in (incumbent, challenger)
         for env in PUBLISHED_ACKTR
         for found in [settings.get(("acktr", v, env))]
     }
     if any(r is None or r.n < MIN_SEEDS for r in runs.values()):
+        return None
+    return ahead_on({env: (runs[(challenger, env)], runs[(incumbent, env)]) for env in PUBLISHED_ACKTR}, budget)
+
+
+def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> list[str]:
+    """One of ACKTR's rules between two settings (``AcktrRule``), read on the seeds it was written for."""
+    if isinstance(rule.incumbent, str):
+        incumbent: str | None = rule.incumbent
+    else:
+        incumbent = acktr_choice(settings, budget, rule.incumbent)
+        if incumbent is None:
+            return [f"*(the rule between the choice above and `{rule.challenger}` waits for the rule above)*", ""]
+    ahead = _acktr_ahead(settings, budget, incumbent, rule.challenger)
+    if ahead is None:
         return [
-            f"*(the rule between `{rule.incumbent}` and `{rule.challenger}` waits for {MIN_SEEDS} seeds of each on every"
+            f"*(the rule between `{incumbent}` and `{rule.challenger}` waits for {MIN_SEEDS} seeds of each on every"
             " environment)*",
             "",
         ]
-    ahead = ahead_on({env: (runs[(rule.challenger, env)], runs[(rule.incumbent, env)]) for env in PUBLISHED_ACKTR}, budget)
-    chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else rule.incumbent
+    chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
+    between = rule.between if isinstance(rule.incumbent, str) else f"{rule.between} (the rule above's choice, `{incumbent}`)"
     return [
-        f"Between ACKTR's {rule.between} the rule (written down before {rule.before}) takes the one",
+        f"Between ACKTR's {between} the rule (written down before {rule.before}) takes the one",
         f"whose mean AUC is higher on more of the three environments: {rule.challenger_name} is ahead on",
         f"{len(ahead)} of 3 ({', '.join(ahead) or 'none'}), so the rule takes **`{chosen}`**.",
         "",

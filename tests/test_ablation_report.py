@@ -272,6 +272,36 @@ def test_an_acktr_rule_takes_the_challenger_where_its_mean_auc_is_higher_on_more
     assert f"ahead on\n1 of 3 (Hopper-v5), so the rule takes **`{incumbent}`**" in text
 
 
+def test_an_acktr_rule_after_another_sets_its_challenger_against_the_earlier_rule_s_choice(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    first = rounds.AcktrRule("a", "b", "a and b", "b's runs", "b")
+    second = rounds.AcktrRule(first, "c", "choice and c", "c's runs", "c")
+    levels = {"a": 1000, "b": 2000, "c": 1500}  # b beats a everywhere; c beats a but not b
+    for variant, level in levels.items():
+        for env in rounds.PUBLISHED_ACKTR:
+            for seed in range(3 if variant != "b" else 2):
+                write_run(results, "acktr", variant, env, seed, 1_000_000, level + seed)
+    settings = ablation.load(results, 1_000_000)
+    assert tables.acktr_choice(settings, 1_000_000, first) is None
+    assert tables.acktr_rule(settings, 1_000_000, second)[0] == (
+        "*(the rule between the choice above and `c` waits for the rule above)*"
+    )
+    for env in rounds.PUBLISHED_ACKTR:
+        write_run(results, "acktr", "b", env, 2, 1_000_000, 2002)
+    settings = ablation.load(results, 1_000_000)
+    assert tables.acktr_choice(settings, 1_000_000, first) == "b"
+    text = "\n".join(tables.acktr_rule(settings, 1_000_000, second))
+    assert text.startswith("Between ACKTR's choice and c (the rule above's choice, `b`) the rule")
+    assert "c is ahead on\n0 of 3 (none), so the rule takes **`b`**" in text
+    assert tables.acktr_choice(settings, 1_000_000, second) == "b"
+    # c above b on two environments: c
+    for env in list(rounds.PUBLISHED_ACKTR)[:2]:
+        for seed in range(3):
+            write_run(results, "acktr", "c", env, seed, 1_000_000, 3000 + seed)
+    assert tables.acktr_choice(ablation.load(results, 1_000_000), 1_000_000, second) == "c"
+
+
 def test_the_third_round_s_1m_stage_sets_the_default_by_its_rule(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
