@@ -177,6 +177,7 @@ def round_section(
     # the round's changes on its own seeds; the baseline (runs of an earlier stage) on every seed it has
     settings = {key: runs.only(round_.seeds) if key[1] in variants else runs for key, runs in settings.items()}
     ranking: dict[str, dict[str, float]] = {}
+    rival_ranking: dict[str, dict[str, float]] = {}
     for env in ENVS:
         rows, table = screen_rows(
             settings,
@@ -200,6 +201,11 @@ def round_section(
             ranking.setdefault(runs.variant, {})[env] = relative_change(
                 per_seed(runs, budget, "auc").mean(), base_auc, ref_auc
             )
+        for rival in round_.rivals:
+            found = settings.get((*rival, env))
+            if found is not None and found.only(round_.seeds).n >= 3:
+                rival_auc = per_seed(found.only(round_.seeds), budget, "auc").mean()
+                rival_ranking.setdefault(rival[1], {})[env] = relative_change(rival_auc, base_auc, ref_auc)
     complete = {v: float(np.mean(list(g.values()))) for v, g in ranking.items() if len(g) == len(ENVS)}
     lines += [f"### The {round_.ordinal} round's outcome", ""]
     if len(complete) < len(variants):
@@ -218,12 +224,18 @@ def round_section(
             bound = f"{round_.train_time_bound:g}"
             return lines + ["", f"By the rule, no change goes on: none stays within {bound} of PPOSGD's `train()`.", ""]
     best = max(complete, key=lambda v: complete[v])
-    outcome = (
-        f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage."
-        if complete[best] > 0
-        else f"By the rule, no change goes on: none is ahead of the {round_.baseline_name} in the mean."
-    )
-    return lines + ["", outcome, ""]
+    if complete[best] <= 0:
+        return lines + ["", f"By the rule, no change goes on: none is ahead of the {round_.baseline_name} in the mean.", ""]
+    if round_.rivals:
+        rivals = {v: float(np.mean(list(g.values()))) for v, g in rival_ranking.items() if len(g) == len(ENVS)}
+        if len(rivals) < len(round_.rivals):
+            waiting = sorted({v for _, v in round_.rivals} - set(rivals))
+            return lines + ["", f"*(waiting for 3 seeds on every environment of the rival(s): {', '.join(waiting)})*", ""]
+        stated = "; ".join(f"`{v}` {mean:.2f}" for v, mean in sorted(rivals.items()))
+        lines += ["", f"The rivals' means over the three environments, on the same seeds: {stated}."]
+        if complete[best] <= max(rivals.values()):
+            return lines + ["", f"By the rule, no change goes on: **{best}** is not ahead of every rival in the mean.", ""]
+    return lines + ["", f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]
 
 
 def stage_section(

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from curves import Runs, at, critic_and_std, fmt, kl_quartiles, per_seed, std_share
+from judging import relative_change
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "runs"
@@ -84,10 +85,19 @@ ACKTR_LOG_STD_STEP = AcktrRule(
     "the runs of the latter",
     "`log_std` by its own damping 0.2",
 )
-ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP)
+# the critic fitted by Adam with log_std by its own damping 0.2 (PPOKFAC's ninth round's choice) against the log_std rule's
+ACKTR_ADAM_CRITIC = AcktrRule(
+    ACKTR_LOG_STD_STEP,
+    "adam_critic_5x512+delta_0.01+free_damping_0.2",
+    "setting by the rule above and the critic fitted by Adam in 5 epochs of 512 at 3e-3 with `log_std` by its own damping 0.2",
+    "the runs of the latter",
+    "the critic fitted by Adam",
+)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC)
 
 
-@dataclass(frozen=True)
+# compared and hashed by identity: a round's train() ratios are a dict, and two rounds are never the same round
+@dataclass(frozen=True, eq=False)
 class Round:
     """A round of changes over a baseline at the screen's budget: a family of tests of its own, and its rule.
 
@@ -103,6 +113,8 @@ class Round:
     :param train_time_bound: where the rule admits only changes whose ``train()`` takes at most this fraction of
         PPOSGD's; None: every change
     :param train_time_ratios: each change's ``train()`` as a fraction of PPOSGD's, as measured so far
+    :param rivals: settings (of earlier rounds, on the same seeds) whose mean ΔAUC / |PPOSGD's AUC| against the same
+        baseline a change must also exceed to go on; none: above 0 is enough
     """
 
     group: str
@@ -116,6 +128,7 @@ class Round:
     budget: int | None = None
     train_time_bound: float | None = None
     train_time_ratios: dict[str, float] | None = None
+    rivals: tuple[tuple[str, str], ...] = ()
 
 
 THIRD_ROUND = Round(
@@ -478,7 +491,62 @@ NINTH_ROUND = Round(
     train_time_bound=0.15,
     train_time_ratios=NINTH_ROUND_TRAIN_TIMES,
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND, NINTH_ROUND)
+# the eighth and ninth rounds' choices, each over 0.6.0's defaults: the tenth round puts them together
+EIGHTH_CHOICE = ("ppokfac", "kfac_critic_5+delta_0.02+free_damping_0.2")
+NINTH_CHOICE = ("ppokfac", "adam_critic_5x512+delta_0.01+free_damping_0.2")
+
+
+def _two_choices(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """ΔAUC / |PPOSGD's AUC| over 500k steps against 0.6.0's defaults of the eighth and ninth rounds' choices, per
+    environment, on the rounds' seeds, as their outcome tables have it."""
+    facts = {}
+    for key, setting in (("eighth", EIGHTH_CHOICE), ("ninth", NINTH_CHOICE)):
+        cells = []
+        for env in ENVS:
+            found = [settings.get((*s, env)) for s in (setting, DEFAULTS_0_6, PPOSGD)]
+            if any(r is None for r in found):
+                cells = []
+                break
+            mine, base, sgd = (per_seed(r, 500_000, "auc").mean() for r in (found[0].only({0, 1, 2}), *found[1:]))
+            cells.append(f"{env.split('-')[0]} {relative_change(mine, base, sgd):.2f}")
+        facts[key] = ", ".join(cells) if cells else "(no runs)"
+    return facts
+
+
+# the tenth round's change: the ninth round's critic fit does the same work at δ 0.02 (δ sets the step's length, not its
+# cost), so its train() is the ninth round's measurement of that fit
+TENTH_ROUND_TRAIN_TIMES: dict[str, float] = {
+    "adam_critic_5x512+delta_0.02+free_damping_0.2": NINTH_ROUND_TRAIN_TIMES[NINTH_CHOICE[1]],
+}
+
+TENTH_ROUND = Round(
+    "screen_combined_0_6",
+    "tenth",
+    DEFAULTS_0_6,
+    "0.6.0 defaults",
+    "the eighth and ninth rounds' choices together",
+    (
+        "The eighth round's choice (`kfac_critic_5+delta_0.02+free_damping_0.2`, δ 0.02 with `kl_clip` 0.02) and the",
+        "ninth's (`adam_critic_5x512+delta_0.01+free_damping_0.2`, the critic fitted by Adam in 5 epochs of 512 at",
+        "3e-3) lead 0.6.0's defaults in different places: the critic by Adam more on Reacher, where δ 0.02 leads least,",
+        "and δ 0.02 more on Hopper and HalfCheetah. ΔAUC / |PPOSGD's AUC| over 500k steps: δ 0.02 {eighth}; the critic",
+        "by Adam {ninth}. δ sets how far the policy moves per update, the critic's fit how well the advantages are",
+        "estimated, so the two may add up. The change (`benchmarks/sweeps/ablation.yml`, group",
+        "`screen_combined_0_6`): both together, `adam_critic_5x512+delta_0.02+free_damping_0.2`.",
+        "",
+        "It is tested against the first {budget} steps of 0.6.0's defaults' 1M-step runs (the seventh round's stage,",
+        "every seed they have), a family of its own. **The rule** (fixed before the round's runs): the change goes on to",
+        "a 1M-step, 5-seed stage if its `train()` takes at most 0.15 of PPOSGD's ({train_times}: the ninth round's",
+        "measurement of its critic fit, since δ changes the step's length, not its work) and its mean over the three",
+        "environments of ΔAUC / |PPOSGD's AUC| is above 0 and above each of the two choices' own (on their rounds'",
+        "seeds); otherwise it does not, and the two choices' stages decide.",
+    ),
+    facts=lambda settings: {**_two_choices(settings), "train_times": _train_times_text(TENTH_ROUND_TRAIN_TIMES)},
+    train_time_bound=0.15,
+    train_time_ratios=TENTH_ROUND_TRAIN_TIMES,
+    rivals=(EIGHTH_CHOICE, NINTH_CHOICE),
+)
+ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND, NINTH_ROUND, TENTH_ROUND)
 
 
 @dataclass(frozen=True)
@@ -559,7 +627,8 @@ SEVENTH_STAGE = Stage("final_log_std_step", SEVENTH_ROUND, "log_std_step", "the 
 # their groups join ablation.yml with the change their round's rule picks, if any
 EIGHTH_STAGE = Stage("final_over_0_6", EIGHTH_ROUND, "over_0_6", "the third round's 1M stage", INCUMBENT_0_6)
 NINTH_STAGE = Stage("final_adam_critic", NINTH_ROUND, "adam_critic", "the third round's 1M stage", INCUMBENT_0_6)
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE)
+TENTH_STAGE = Stage("final_combined_0_6", TENTH_ROUND, "combined_0_6", "the third round's 1M stage", INCUMBENT_0_6)
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE, TENTH_STAGE)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

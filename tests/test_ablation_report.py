@@ -713,3 +713,73 @@ def test_a_round_with_a_train_time_bound_admits_only_the_changes_measured_within
     # over the bound: the faster change goes on although its mean is smaller
     assert outcome({"slow": 0.16, "fast": 0.15}) == "By the rule, **fast** goes on to the 1M-step, 5-seed stage."
     assert outcome({"slow": 0.2, "fast": 0.3}).startswith("By the rule, no change goes on: none stays within 0.15")
+
+
+def test_the_tenth_round_quotes_the_eighth_and_ninth_rounds_outcome_tables(tmp_path):
+    """The tenth round's intro gives each choice's ΔAUC / |PPOSGD's AUC| per environment as that round's outcome table
+    has it: on the round's seeds, not those of the choice's later 1M-step stage."""
+    results = tmp_path / "runs"
+    results.mkdir()
+    eighth, ninth = rounds.EIGHTH_CHOICE[1], rounds.NINTH_CHOICE[1]
+    levels = {
+        "Reacher-v5": (-20.0, -10.0, -18.0, -12.0),
+        "Hopper-v5": (2000, 1000, 1600, 1100),
+        "HalfCheetah-v5": (1500, 900, 1400, 1000),
+    }
+    for env, (sgd, base, with_eighth, with_ninth) in levels.items():
+        for seed in range(5):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, sgd + seed)
+            write_run(results, "ppokfac", rounds.DEFAULTS_0_6[1], env, seed, 1_000_000, base + seed)
+        for seed in range(3):
+            write_run(results, "ppokfac", eighth, env, seed, 500_000, with_eighth + 2 * seed)
+            write_run(results, "ppokfac", ninth, env, seed, 500_000, with_ninth - seed)
+        for seed in (3, 4):  # the eighth's 1M-step stage: not the round's seeds
+            write_run(results, "ppokfac", eighth, env, seed, 1_000_000, 10 * with_eighth)
+    settings = ablation.load(results, 500_000)
+    facts = rounds.TENTH_ROUND.facts(settings)
+    for round_, variant, key in ((rounds.EIGHTH_ROUND, eighth, "eighth"), (rounds.NINTH_ROUND, ninth, "ninth")):
+        out = tmp_path / "ablation.md"
+        ablation.write_page(settings, 500_000, out, set(), rounds=[(round_, {variant})])
+        outcome = out.read_text().split(f"### The {round_.ordinal} round's outcome")[1]
+        row = next(line for line in outcome.splitlines() if line.startswith(f"| {variant} |"))
+        cells = row.strip("|").split("|")[1:4]
+        assert facts[key] == ", ".join(f"{env.split('-')[0]} {c.strip()}" for env, c in zip(rounds.ENVS, cells))
+    # by hand, Reacher: a curve rising to its level over its length averages 0.51 of it over 500k steps, a 1M-step
+    # curve 0.255; the seeds' mean level is the level + 2
+    assert facts["eighth"].startswith(f"Reacher {((-18.0 + 2) * 0.51 - (-10.0 + 2) * 0.255) / abs((-20.0 + 2) * 0.255):.2f}")
+
+
+def test_a_round_with_rivals_sends_a_change_on_only_where_it_is_ahead_of_each_rival(tmp_path):
+    import dataclasses
+
+    results = tmp_path / "runs"
+    results.mkdir()
+    # PPOSGD's AUC 510 at 500k, 0.6.0's defaults' 255; "both" +255 (mean ΔAUC / PPOSGD's 0.50 on each environment)
+    levels = {rounds.PPOSGD: (2000, 1_000_000), rounds.DEFAULTS_0_6: (1000, 1_000_000), ("ppokfac", "both"): (1000, 500_000)}
+    write_jittered(results, {**levels, ("ppokfac", "weak"): (750, 500_000)})
+    for env in rounds.ENVS:  # "strong" has two seeds so far
+        for seed in range(2):
+            write_run(results, "ppokfac", "strong", env, seed, 500_000, 1250 + seed - 1)
+
+    def outcome(rivals: tuple[tuple[str, str], ...]) -> str:
+        round_ = dataclasses.replace(rounds.TENTH_ROUND, train_time_ratios={"both": 0.1}, rivals=rivals)
+        out = tmp_path / "ablation.md"
+        ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), rounds=[(round_, {"both"})])
+        return out.read_text().split("### The tenth round's outcome")[1].split("\n\n", 2)[2].split("\n\n## ")[0]
+
+    assert outcome(()) == "By the rule, **both** goes on to the 1M-step, 5-seed stage."
+    weak = (
+        "The rivals' means over the three environments, on the same seeds: `weak` 0.25.\n\n"
+        "By the rule, **both** goes on to the 1M-step, 5-seed stage."
+    )
+    assert outcome((("ppokfac", "weak"),)) == weak
+    assert outcome((("ppokfac", "weak"), ("ppokfac", "strong"))).startswith(
+        "*(waiting for 3 seeds on every environment of the rival(s): strong)*"
+    )
+    for env in rounds.ENVS:
+        write_run(results, "ppokfac", "strong", env, 2, 500_000, 1250 + 1)
+        write_run(results, "ppokfac", "strong", env, 3, 500_000, -10_000)  # a later stage's seed: left out
+    assert outcome((("ppokfac", "weak"), ("ppokfac", "strong"))) == (
+        "The rivals' means over the three environments, on the same seeds: `strong` 0.75; `weak` 0.25.\n\n"
+        "By the rule, no change goes on: **both** is not ahead of every rival in the mean."
+    )

@@ -380,6 +380,42 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.02}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
+  # The tenth round: the eighth round's choice (delta 0.02 with kl_clip 0.02) and the ninth's (the critic fitted by Adam in
+  # 5 epochs of 512 at 3e-3) together, over 0.6.0's defaults: each led where the other led least (docs/ablation.md,
+  # "The tenth round"). Tested against the first 500k steps of the seventh round's 1M-step runs; the rule, fixed before
+  # the round's runs: it goes on to a 1M-step stage if its train() stays within 0.15 of PPOSGD's and its mean
+  # ΔAUC/|PPOSGD's AUC| is above 0 and above each of the two choices' own; otherwise their stages decide.
+  screen_combined_0_6:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic_5x512+delta_0.02+free_damping_0.2:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
+  # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
+  # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
+  # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
+  final_adam_critic:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_0.01+free_damping_0.2:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
   # The sixth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The sixth round's outcome"), against PPOSGD and
   # 0.4.0's defaults (the second stage's runs). The rule, fixed before these runs, as the third round's 1M stage:
   # PPOKFAC's default becomes the candidate if its mean AUC over 1M steps is above 0.4.0's defaults' on more of the
@@ -442,9 +478,29 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+  # ACKTR with the critic fitted by Adam in 5 epochs of 512 at 3e-3 and log_std stepped by its own damping 0.2: PPOKFAC's
+  # ninth round's choice, which on Reacher passed the ceiling every K-FAC critic stopped at (docs/ablation.md, "The
+  # ninth round"). Against the setting ACKTR's log_std rule takes (screen_acktr_log_std_step's or
+  # final_acktr_log_std_exact's runs). The rule, written down before these runs: ACKTR's default becomes this setting
+  # if its mean AUC over 1M steps is higher than that setting's on more of the three environments.
+  screen_acktr_adam_critic:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [Reacher-v5, InvertedDoublePendulum-v5, Hopper-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_0.01+free_damping_0.2:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
-  # the published ACKTR"). ACKTR's rules stay on seeds 0-2.
+  # the published ACKTR"). ACKTR's rules stay on seeds 0-2. To run after ACKTR's rules decide: its variant then becomes
+  # the setting they take.
   final_acktr_evaluated:
     algos: [acktr]
     base: {acktr: *report}
