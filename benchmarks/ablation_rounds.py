@@ -458,6 +458,13 @@ def _train_times_text(ratios: dict[str, float]) -> str:
     return "; ".join(f"`{variant}` {ratio:.3f}" for variant, ratio in sorted(ratios.items()))
 
 
+def _with_train_times(
+    facts: Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]], ratios: dict[str, float]
+) -> Callable[[dict[tuple[str, str, str], Runs]], dict[str, str]]:
+    """A round's facts with ``{train_times}``: each change's measured ``train()`` ratio, as its rule reads them."""
+    return lambda settings: {**facts(settings), "train_times": _train_times_text(ratios)}
+
+
 NINTH_ROUND = Round(
     "screen_adam_critic",
     "ninth",
@@ -487,7 +494,7 @@ NINTH_ROUND = Round(
         "{train_times}), the one with the largest mean over the three environments of ΔAUC / |PPOSGD's AUC| goes on to",
         "a 1M-step, 5-seed stage, if that mean is above 0; otherwise none does.",
     ),
-    facts=lambda settings: {**_reacher_critic_diagnosis(settings), "train_times": _train_times_text(NINTH_ROUND_TRAIN_TIMES)},
+    facts=_with_train_times(_reacher_critic_diagnosis, NINTH_ROUND_TRAIN_TIMES),
     train_time_bound=0.15,
     train_time_ratios=NINTH_ROUND_TRAIN_TIMES,
 )
@@ -541,7 +548,7 @@ TENTH_ROUND = Round(
         "environments of ΔAUC / |PPOSGD's AUC| is above 0 and above each of the two choices' own (on their rounds'",
         "seeds); otherwise it does not, and the two choices' stages decide.",
     ),
-    facts=lambda settings: {**_two_choices(settings), "train_times": _train_times_text(TENTH_ROUND_TRAIN_TIMES)},
+    facts=_with_train_times(_two_choices, TENTH_ROUND_TRAIN_TIMES),
     train_time_bound=0.15,
     train_time_ratios=TENTH_ROUND_TRAIN_TIMES,
     rivals=(EIGHTH_CHOICE, NINTH_CHOICE),
