@@ -231,8 +231,9 @@ def round_section(
         if len(rivals) < len(round_.rivals):
             waiting = sorted({v for _, v in round_.rivals} - set(rivals))
             return lines + ["", f"*(waiting for 3 seeds on every environment of the rival(s): {', '.join(waiting)})*", ""]
-        stated = "; ".join(f"`{v}` {mean:.2f}" for v, mean in sorted(rivals.items()))
-        lines += ["", f"The rivals' means over the three environments, on the same seeds: {stated}."]
+        stated = "; ".join(f"`{v}` {mean:.3f}" for v, mean in sorted(rivals.items()))
+        mine = f"**{best}** {complete[best]:.3f}"
+        lines += ["", f"The means over the three environments, on the same seeds: {mine}; the rivals {stated}."]
         if complete[best] <= max(rivals.values()):
             return lines + ["", f"By the rule, no change goes on: **{best}** is not ahead of every rival in the mean.", ""]
     return lines + ["", f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]

@@ -57,7 +57,8 @@ class AcktrRule:
     :param incumbent: the variant that stays ACKTR's default unless the rule says otherwise, or an earlier rule: the
         variant that rule takes (this rule waits for it)
     :param challenger: the variant tested against it
-    :param between: what the two settings are, after "Between ACKTR's"
+    :param between: what the two settings are, after "Between ACKTR's"; after an earlier rule, the challenger alone, after
+        "Between ACKTR's setting by the rule above (its choice) and"
     :param before: whose runs the rule was written down before, after "written down before"
     :param challenger_name: the challenger, as the sentence that counts its environments names it
     """
@@ -89,7 +90,7 @@ ACKTR_LOG_STD_STEP = AcktrRule(
 ACKTR_ADAM_CRITIC = AcktrRule(
     ACKTR_LOG_STD_STEP,
     "adam_critic_5x512+delta_0.01+free_damping_0.2",
-    "setting by the rule above and the critic fitted by Adam in 5 epochs of 512 at 3e-3 with `log_std` by its own damping 0.2",
+    "the critic fitted by Adam in 5 epochs of 512 at 3e-3 with `log_std` by its own damping 0.2",
     "the runs of the latter",
     "the critic fitted by Adam",
 )
@@ -507,14 +508,15 @@ def _two_choices(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
     """ΔAUC / |PPOSGD's AUC| over 500k steps against 0.6.0's defaults of the eighth and ninth rounds' choices, per
     environment, on the rounds' seeds, as their outcome tables have it."""
     facts = {}
-    for key, setting in (("eighth", EIGHTH_CHOICE), ("ninth", NINTH_CHOICE)):
+    for key, setting, round_ in (("eighth", EIGHTH_CHOICE, EIGHTH_ROUND), ("ninth", NINTH_CHOICE, NINTH_ROUND)):
         cells = []
         for env in ENVS:
             found = [settings.get((*s, env)) for s in (setting, DEFAULTS_0_6, PPOSGD)]
-            if any(r is None for r in found):
+            if any(r is None for r in found) or found[0].only(round_.seeds).n < MIN_SEEDS:
                 cells = []
                 break
-            mine, base, sgd = (per_seed(r, 500_000, "auc").mean() for r in (found[0].only({0, 1, 2}), *found[1:]))
+            choice = found[0].only(round_.seeds)
+            mine, base, sgd = (per_seed(r, 500_000, "auc").mean() for r in (choice, *found[1:]))
             cells.append(f"{env.split('-')[0]} {relative_change(mine, base, sgd):.2f}")
         facts[key] = ", ".join(cells) if cells else "(no runs)"
     return facts

@@ -279,7 +279,8 @@ def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: Ac
             "",
         ]
     chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
-    between = rule.between if isinstance(rule.incumbent, str) else f"{rule.between} (the rule above's choice, `{incumbent}`)"
+    after = f"setting by the rule above (`{incumbent}`) and {rule.between}"
+    between = rule.between if isinstance(rule.incumbent, str) else after
     return [
         f"Between ACKTR's {between} the rule (written down before {rule.before}) takes the one",
         f"whose mean AUC is higher on more of the three environments: {rule.challenger_name} is ahead on",

@@ -276,7 +276,7 @@ def test_an_acktr_rule_after_another_sets_its_challenger_against_the_earlier_rul
     results = tmp_path / "runs"
     results.mkdir()
     first = rounds.AcktrRule("a", "b", "a and b", "b's runs", "b")
-    second = rounds.AcktrRule(first, "c", "choice and c", "c's runs", "c")
+    second = rounds.AcktrRule(first, "c", "c alone", "c's runs", "c")
     levels = {"a": 1000, "b": 2000, "c": 1500}  # b beats a everywhere; c beats a but not b
     for variant, level in levels.items():
         for env in rounds.PUBLISHED_ACKTR:
@@ -292,7 +292,7 @@ def test_an_acktr_rule_after_another_sets_its_challenger_against_the_earlier_rul
     settings = ablation.load(results, 1_000_000)
     assert tables.acktr_choice(settings, 1_000_000, first) == "b"
     text = "\n".join(tables.acktr_rule(settings, 1_000_000, second))
-    assert text.startswith("Between ACKTR's choice and c (the rule above's choice, `b`) the rule")
+    assert text.startswith("Between ACKTR's setting by the rule above (`b`) and c alone the rule")
     assert "c is ahead on\n0 of 3 (none), so the rule takes **`b`**" in text
     assert tables.acktr_choice(settings, 1_000_000, second) == "b"
     # c above b on two environments: c
@@ -769,7 +769,7 @@ def test_a_round_with_rivals_sends_a_change_on_only_where_it_is_ahead_of_each_ri
 
     assert outcome(()) == "By the rule, **both** goes on to the 1M-step, 5-seed stage."
     weak = (
-        "The rivals' means over the three environments, on the same seeds: `weak` 0.25.\n\n"
+        "The means over the three environments, on the same seeds: **both** 0.500; the rivals `weak` 0.250.\n\n"
         "By the rule, **both** goes on to the 1M-step, 5-seed stage."
     )
     assert outcome((("ppokfac", "weak"),)) == weak
@@ -780,6 +780,21 @@ def test_a_round_with_rivals_sends_a_change_on_only_where_it_is_ahead_of_each_ri
         write_run(results, "ppokfac", "strong", env, 2, 500_000, 1250 + 1)
         write_run(results, "ppokfac", "strong", env, 3, 500_000, -10_000)  # a later stage's seed: left out
     assert outcome((("ppokfac", "weak"), ("ppokfac", "strong"))) == (
-        "The rivals' means over the three environments, on the same seeds: `strong` 0.75; `weak` 0.25.\n\n"
+        "The means over the three environments, on the same seeds: **both** 0.500; the rivals `strong` 0.750; "
+        "`weak` 0.250.\n\n"
         "By the rule, no change goes on: **both** is not ahead of every rival in the mean."
     )
+
+
+def test_acktr_s_adam_critic_rule_names_the_log_std_rule_s_choice_as_its_incumbent(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    step, adam = rounds.ACKTR_LOG_STD_STEP, rounds.ACKTR_ADAM_CRITIC
+    levels = {step.incumbent: 1000, step.challenger: 900, adam.challenger: 1100}  # the exact block stays; Adam ahead
+    for variant, level in levels.items():
+        for env in rounds.PUBLISHED_ACKTR:
+            for seed in range(3):
+                write_run(results, "acktr", variant, env, seed, 1_000_000, level + seed)
+    text = "\n".join(tables.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, adam))
+    assert text.startswith(f"Between ACKTR's setting by the rule above (`{step.incumbent}`) and the critic fitted by Adam")
+    assert "the critic fitted by Adam is ahead on\n3 of 3 (" in text and text.endswith(f"**`{adam.challenger}`**.\n")
