@@ -45,6 +45,7 @@ from ablation_rounds import (  # noqa: E402
     FINAL_BUDGET,
     FINAL_SEEDS,
     MARGIN,
+    MIN_SEEDS,
     PPOSGD,
     RESULTS,
     ROUNDS,
@@ -203,8 +204,9 @@ def round_section(
             )
         for rival in round_.rivals:
             found = settings.get((*rival, env))
-            if found is not None and found.only(round_.seeds).n >= 3:
-                rival_auc = per_seed(found.only(round_.seeds), budget, "auc").mean()
+            own = None if found is None else found.only(round_.seeds)
+            if own is not None and own.n >= MIN_SEEDS:
+                rival_auc = per_seed(own, budget, "auc").mean()
                 rival_ranking.setdefault(rival[1], {})[env] = relative_change(rival_auc, base_auc, ref_auc)
     complete = {v: float(np.mean(list(g.values()))) for v, g in ranking.items() if len(g) == len(ENVS)}
     lines += [f"### The {round_.ordinal} round's outcome", ""]

@@ -240,13 +240,19 @@ def ahead_on(pairs: dict[str, tuple[Runs, Runs]], budget: int) -> list[str]:
 
 def acktr_choice(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> str | None:
     """The variant one of ACKTR's rules takes, read on the seeds it was written for; None while it waits for runs."""
-    incumbent = rule.incumbent if isinstance(rule.incumbent, str) else acktr_choice(settings, budget, rule.incumbent)
-    if incumbent is None:
-        return None
-    ahead = _acktr_ahead(settings, budget, incumbent, rule.challenger)
-    if ahead is None:
-        return None
-    return rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
+    incumbent = _acktr_incumbent(settings, budget, rule)
+    ahead = None if incumbent is None else _acktr_ahead(settings, budget, incumbent, rule.challenger)
+    return None if incumbent is None or ahead is None else _acktr_taken(ahead, incumbent, rule.challenger)
+
+
+def _acktr_incumbent(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> str | None:
+    """The variant a rule's challenger is set against: its own, or the earlier rule's choice (None while that waits)."""
+    return rule.incumbent if isinstance(rule.incumbent, str) else acktr_choice(settings, budget, rule.incumbent)
+
+
+def _acktr_taken(ahead: list[str], incumbent: str, challenger: str) -> str:
+    """The challenger where it is ahead on more of the environments, else the incumbent."""
+    return challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
 
 
 def _acktr_ahead(settings: dict[tuple[str, str, str], Runs], budget: int, incumbent: str, challenger: str) -> list[str] | None:
@@ -265,12 +271,9 @@ def _acktr_ahead(settings: dict[tuple[str, str, str], Runs], budget: int, incumb
 
 def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: AcktrRule) -> list[str]:
     """One of ACKTR's rules between two settings (``AcktrRule``), read on the seeds it was written for."""
-    if isinstance(rule.incumbent, str):
-        incumbent: str | None = rule.incumbent
-    else:
-        incumbent = acktr_choice(settings, budget, rule.incumbent)
-        if incumbent is None:
-            return [f"*(the rule between the choice above and `{rule.challenger}` waits for the rule above)*", ""]
+    incumbent = _acktr_incumbent(settings, budget, rule)
+    if incumbent is None:
+        return [f"*(the rule between the choice above and `{rule.challenger}` waits for the rule above)*", ""]
     ahead = _acktr_ahead(settings, budget, incumbent, rule.challenger)
     if ahead is None:
         return [
@@ -278,7 +281,7 @@ def acktr_rule(settings: dict[tuple[str, str, str], Runs], budget: int, rule: Ac
             " environment)*",
             "",
         ]
-    chosen = rule.challenger if len(ahead) * 2 > len(PUBLISHED_ACKTR) else incumbent
+    chosen = _acktr_taken(ahead, incumbent, rule.challenger)
     after = f"setting by the rule above (`{incumbent}`) and {rule.between}"
     between = rule.between if isinstance(rule.incumbent, str) else after
     return [
