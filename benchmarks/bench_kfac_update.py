@@ -1,4 +1,5 @@
-"""One K-FAC update against one Adam update on the same batch through SB3's MlpPolicy for Hopper-v5.
+"""One K-FAC update against one Adam update on the same batch through SB3's MlpPolicy: for Hopper-v5 ((64, 64)
+networks), and with ``--policies hopper humanoid`` also for Humanoid-v5 with (256, 256) ones, one after the other.
 
 A K-FAC update is: one forward pass, the Fisher loss's backward inside ``record_curvature`` (sampled actions,
 Gauss-Newton critic, per-sample log_std), the PPO loss's backward, and ``step()``; its eigendecompositions,
@@ -7,7 +8,7 @@ is SB3 PPO's: one forward pass, the same loss's backward, gradient-norm clipping
 run in this process, on one torch thread, interleaved in rounds so that drifts of the machine hit both.
 It also prints the time of each phase of both updates (fastest round), which is where the docs' table comes from.
 
-    python benchmarks/bench_kfac_update.py [--batch 2048] [--rounds 15] [--updates 30]
+    python benchmarks/bench_kfac_update.py [--batch 2048] [--rounds 15] [--updates 30] [--policies hopper humanoid]
 """
 
 from __future__ import annotations
@@ -52,17 +53,30 @@ def ppo_loss(distribution, values, actions, old_log_prob, advantages, returns, c
     return policy_loss + 0.5 * (returns - values).pow(2).mean()
 
 
+# name -> (environment, hidden sizes of actor and critic; None: SB3's (64, 64))
+POLICIES: dict[str, tuple[str, list[int] | None]] = {"hopper": ("Hopper-v5", None), "humanoid": ("Humanoid-v5", [256, 256])}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--batch", type=int, default=2048)
     parser.add_argument("--rounds", type=int, default=15, help="interleaved rounds; the median is reported")
     parser.add_argument("--updates", type=int, default=30, help="updates per round (a multiple of inv_update_freq)")
     parser.add_argument("--inv-update-freq", type=int, default=10)
+    parser.add_argument("--policies", nargs="+", default=["hopper"], choices=sorted(POLICIES))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    torch.manual_seed(0)
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread"
+    )
+    for name in args.policies:
+        compare(*POLICIES[name], args)
 
-    env = gym.make("Hopper-v5")
+
+def compare(env_id: str, net_arch: list[int] | None, args: argparse.Namespace) -> None:
+    """Time Adam's and K-FAC's updates of one policy, interleaved, and print their medians, ratio and phases."""
+    torch.manual_seed(0)
+    env = gym.make(env_id)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     batch = {
         "obs": torch.randn(args.batch, obs_dim),
@@ -72,8 +86,9 @@ def main() -> None:
         "returns": torch.randn(args.batch),
     }
 
-    adam_policy = PPO("MlpPolicy", env, device="cpu", seed=0).policy
-    kfac_policy = PPO("MlpPolicy", env, device="cpu", seed=0).policy
+    arch = {} if net_arch is None else {"policy_kwargs": dict(net_arch=dict(pi=net_arch, vf=net_arch))}
+    adam_policy = PPO("MlpPolicy", env, device="cpu", seed=0, **arch).policy
+    kfac_policy = PPO("MlpPolicy", env, device="cpu", seed=0, **arch).policy
     kfac = KFACOptimizer(kfac_policy, lr=0.03, inv_update_freq=args.inv_update_freq)
 
     clock = PhaseClock()
@@ -135,10 +150,12 @@ def main() -> None:
             kfac_ms.append(per_update_ms(kfac_update, "kfac"))
     ratios = [k / a for k, a in zip(kfac_ms, adam_ms)]
 
+    hidden = "(64, 64)" if net_arch is None else str(tuple(net_arch))
+    n_params = sum(p.numel() for p in kfac_policy.parameters())
     print(
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread"
+        f"batch {args.batch}, MlpPolicy {env_id} {hidden}, {n_params} parameters, inv_update_freq {args.inv_update_freq}",
+        end=", ",
     )
-    print(f"batch {args.batch}, MlpPolicy Hopper-v5, inv_update_freq {args.inv_update_freq}", end=", ")
     print(f"{args.rounds} rounds x {args.updates} updates")
     print(f"Adam update  : median {statistics.median(adam_ms):7.2f} ms")
     print(f"K-FAC update : median {statistics.median(kfac_ms):7.2f} ms  (eigendecompositions amortized)")

@@ -11,9 +11,14 @@ The ``-f64`` settings decompose every factor in float64 (``float32_eigh_dim=None
 before that option, and the ``-async`` ones in a background thread (``eigh_async=True``), which has a core of
 its own only where the machine is otherwise idle: on wide networks they show what each saves.
 
+``--phases`` also splits each K-FAC setting's ``train()`` into the actor's K-FAC steps, the critic's fit and the
+eigendecompositions inside either (medians over the timed iterations): where a wide network's time goes.
+
     python benchmarks/bench_train_time.py [--iterations 20] [--env Hopper-v5]
     python benchmarks/bench_train_time.py --env Humanoid-v5 --net-arch 256 256 --iterations 8 \
         --settings PPOKFAC PPOKFAC-f64 PPOKFAC-async PPOKFAC-report PPOKFAC-report-f64 PPOKFAC-report-async PPOSGD
+    python benchmarks/bench_train_time.py --env Humanoid-v5 --net-arch 256 256 --iterations 8 --phases \
+        --settings PPOKFAC PPOKFAC-adam-critic-5x512 PPOKFAC-report PPOSGD
 """
 
 from __future__ import annotations
@@ -23,13 +28,17 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import torch
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
+import sb3_kfac.common.kfac_update as kfac_update
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
+from sb3_kfac.kfac.factors import Factor
 
 
 def _both_optimizers(kwargs: dict[str, Any], **setting: Any) -> dict[str, Any]:
@@ -75,18 +84,66 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def timed_train(model) -> list[float]:
-    """Wrap ``model.train`` so that each call's wall time is appended to the returned list."""
+def timed_train(model, phase_times: PhaseTimes | None = None, phases: list[dict[str, float]] | None = None) -> list[float]:
+    """Wrap ``model.train`` so that each call's wall time is appended to the returned list, and the time of its
+    phases (where ``phase_times`` is installed) to ``phases``, a dict per call."""
     times: list[float] = []
     train = model.train
 
     def wrapper() -> None:
+        totals: dict[str, float] = {}
         start = time.perf_counter()
-        train()
+        if phase_times is None:
+            train()
+        else:
+            with phase_times.attributed(totals):
+                train()
         times.append(time.perf_counter() - start)
+        if phases is not None:
+            phases.append(totals)
 
     model.train = wrapper
     return times
+
+
+PHASES = ("actor K-FAC steps", "critic fit", "eigendecompositions")
+
+
+class PhaseTimes:
+    """Wall time of the phases of ``train()`` per call, for the models whose calls are :meth:`attributed` to them.
+
+    The actor's steps and the critic's fit are timed around the two functions the shared K-FAC update calls, the
+    eigendecompositions around ``Factor.decompose``, which runs inside either of the other two (a background thread's
+    decompositions are not on the critical path and are not counted).
+    """
+
+    def __init__(self) -> None:
+        self.current: dict[str, float] | None = None
+
+    @contextmanager
+    def attributed(self, totals: dict[str, float]) -> Iterator[None]:
+        self.current = totals
+        try:
+            yield
+        finally:
+            self.current = None
+
+    def timed(self, phase: str, function: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                if self.current is not None:
+                    self.current[phase] = self.current.get(phase, 0.0) + time.perf_counter() - start
+
+        return wrapper
+
+    def install(self) -> None:
+        """Time the phases wherever they run: the update looks its steps up in its module, so they are patched there."""
+        kfac_update.kfac_step = self.timed(PHASES[0], kfac_update.kfac_step)  # type: ignore[assignment]
+        kfac_update.fit_critic = self.timed(PHASES[1], kfac_update.fit_critic)  # type: ignore[assignment]
+        Factor.decompose = self.timed(PHASES[2], Factor.decompose)  # type: ignore[method-assign]
 
 
 def main() -> None:
@@ -97,6 +154,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--net-arch", type=int, nargs="+", default=None, help="hidden sizes of actor and critic")
     parser.add_argument("--settings", nargs="+", default=list(DEFAULT_SETTINGS), choices=sorted(SETTINGS))
+    parser.add_argument("--phases", action="store_true", help="split the K-FAC settings' train() into its phases")
     args = parser.parse_args()
     if "PPOSGD" not in args.settings:
         parser.error("--settings must include PPOSGD, the reference of the ratios")
@@ -108,12 +166,16 @@ def main() -> None:
         cls, kwargs = SETTINGS[name]
         env = VecNormalize(make_vec_env(args.env, n_envs=1, seed=args.seed))
         models[name] = cls("MlpPolicy", env, seed=args.seed, **kwargs, **arch)
-    times = {name: timed_train(model) for name, model in models.items()}
+    phase_times = PhaseTimes()
+    if args.phases:
+        phase_times.install()
+    phases: dict[str, list[dict[str, float]]] = {name: [] for name in models}
+    times = {name: timed_train(model, phase_times, phases[name]) for name, model in models.items()}
     for i in range(args.warmup + args.iterations):
         for model in models.values():
             model.learn(model.n_steps, reset_num_timesteps=i == 0)
         if i == args.warmup - 1:
-            for series in times.values():
+            for series in [*times.values(), *phases.values()]:
                 series.clear()
 
     print(f"machine: {cpu_name()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread")
@@ -142,6 +204,16 @@ def main() -> None:
     for name in medians:
         if name != "PPOSGD":
             print(f"ratio {name}/PPOSGD (medians): {medians[name] / medians['PPOSGD']:.3f}")
+    if args.phases:
+        print("phases of train(), ms (median over the timed iterations), and / PPOSGD's train():")
+        for name, calls in phases.items():
+            if name == "PPOSGD" or not calls:
+                continue
+            cells = []
+            for phase in PHASES:
+                ms = 1e3 * statistics.median(call.get(phase, 0.0) for call in calls)
+                cells.append(f"{phase} {ms:.1f} ({ms / (1e3 * medians['PPOSGD']):.3f})")
+            print(f"  {name}: " + "; ".join(cells))
 
 
 if __name__ == "__main__":

@@ -687,3 +687,54 @@ def test_the_train_time_benchmark_s_adam_critics_are_fitted_as_named():
         assert isinstance(model.critic_optimizer, torch.optim.Adam)
         assert (model.n_critic_epochs, model.critic_batch_size) == (epochs, batch)
         assert model.critic_optimizer.param_groups[0]["lr"] == pytest.approx(lr)
+
+
+def test_the_train_time_benchmark_s_phases_split_train_into_the_actor_s_steps_and_the_critic_s_fit(monkeypatch):
+    """--phases: the actor's steps and the critic's fit are disjoint parts of train(), the eigendecompositions a part
+    of them; a joint critic has no fit of its own, and a background thread's decompositions are off the clock (only
+    the first step, which has no decomposition to wait for, decomposes on the critical path)."""
+    import sb3_kfac.common.kfac_update as kfac_update
+    from sb3_kfac.kfac.factors import Factor
+
+    bench = _module("bench_train_time")
+    for name in ("kfac_step", "fit_critic"):  # restored at teardown
+        monkeypatch.setattr(kfac_update, name, getattr(kfac_update, name))
+    monkeypatch.setattr(Factor, "decompose", Factor.decompose)
+    phase_times = bench.PhaseTimes()
+    phase_times.install()
+    measured = {}
+    for name in ("PPOKFAC", "PPOKFAC-report", "PPOKFAC-async"):
+        cls, kwargs = bench.SETTINGS[name]
+        model = cls("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **kwargs)
+        phases: list[dict[str, float]] = []
+        times = bench.timed_train(model, phase_times, phases)
+        model.learn(3 * 64)
+        assert len(phases) == len(times) == 3
+        measured[name] = phases
+        for totals, total in zip(phases, times):
+            assert totals.get("actor K-FAC steps", 0.0) + totals.get("critic fit", 0.0) <= total
+    for totals in measured["PPOKFAC"]:
+        assert totals["actor K-FAC steps"] > 0 and totals["critic fit"] > 0
+    # the critic's 5 steps refresh its factors at every second step: in each train(), as the actor's first step does
+    assert all(totals["eigendecompositions"] > 0 for totals in measured["PPOKFAC"])
+    assert all("critic fit" not in totals for totals in measured["PPOKFAC-report"])
+    first, *later = measured["PPOKFAC-async"]
+    assert first["eigendecompositions"] > 0 and all("eigendecompositions" not in totals for totals in later)
+    assert phase_times.current is None  # nothing is attributed outside train()
+
+
+def test_the_update_benchmark_times_humanoid_s_wide_policy_beside_hopper_s():
+    command = [sys.executable, str(BENCHMARKS / "bench_kfac_update.py"), "--batch", "64", "--rounds", "1", "--updates", "2"]
+    done = subprocess.run([*command, "--policies", "hopper", "humanoid"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-4000:]
+
+    def mlp(inputs: int, sizes: list[int], outputs: int) -> int:
+        widths = [inputs, *sizes, outputs]
+        return sum(a * b + b for a, b in zip(widths, widths[1:]))
+
+    # actor and critic, and the state-independent log_std; Hopper: 11 observations, 3 actions; Humanoid: 348, 17
+    hopper = mlp(11, [64, 64], 3) + mlp(11, [64, 64], 1) + 3
+    humanoid = mlp(348, [256, 256], 17) + mlp(348, [256, 256], 1) + 17
+    assert f"MlpPolicy Hopper-v5 (64, 64), {hopper} parameters" in done.stdout
+    assert f"MlpPolicy Humanoid-v5 (256, 256), {humanoid} parameters" in done.stdout
+    assert done.stdout.count("ratio K-FAC/Adam") == 2
