@@ -19,10 +19,12 @@ import os
 import platform
 import statistics
 import time
+from collections.abc import Callable
 
 import gymnasium as gym
 import torch
 from stable_baselines3 import PPO
+from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_kfac import KFACOptimizer
 from sb3_kfac.common.fisher import policy_forward, sampled_fisher_losses
@@ -167,7 +169,21 @@ def compare(env_id: str, net_arch: list[int] | None, args: argparse.Namespace) -
     for phase in fastest_phases["kfac"]:
         adam = fastest_phases["adam"].get(phase)
         print(f"  {phase:32s} {fastest_phases['kfac'][phase]:6.2f} | " + ("     -" if adam is None else f"{adam:6.2f}"))
+    # what each update computes, apart from how fast: a refresh step first, so that the counted one is not one
+    kfac_update()
+    adam_flops, kfac_flops = matmul_flops(adam_update), matmul_flops(kfac_update)
+    print(
+        f"matrix-product FLOPs per update (torch's FlopCounterMode; eigendecompositions not counted): Adam "
+        f"{adam_flops / 1e6:.1f} M, K-FAC {kfac_flops / 1e6:.1f} M, ratio {kfac_flops / adam_flops:.2f}"
+    )
     assert kfac.skipped_steps == 0, "the benchmark must time real steps"
+
+
+def matmul_flops(update: Callable[[], None]) -> int:
+    """The FLOPs of the matrix products (and convolutions) of one call of ``update``, as torch counts them."""
+    with FlopCounterMode(display=False) as counter:
+        update()
+    return counter.get_total_flops()
 
 
 if __name__ == "__main__":

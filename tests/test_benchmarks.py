@@ -738,3 +738,9 @@ def test_the_update_benchmark_times_humanoid_s_wide_policy_beside_hopper_s():
     assert f"MlpPolicy Hopper-v5 (64, 64), {hopper} parameters" in done.stdout
     assert f"MlpPolicy Humanoid-v5 (256, 256), {humanoid} parameters" in done.stdout
     assert done.stdout.count("ratio K-FAC/Adam") == 2
+    # Adam's update on Hopper's policy, 64 samples: the forward products, and backward the weights' gradients and the
+    # inputs' gradients of every layer but the first two (the observations need none); two FLOPs per multiply-add
+    layers = [(11, 64), (64, 64), (64, 3), (11, 64), (64, 64), (64, 1)]
+    forward = sum(i * o for i, o in layers)
+    backward = forward + sum(i * o for i, o in layers if i != 11)
+    assert f"Adam {2 * 64 * (forward + backward) / 1e6:.1f} M" in done.stdout
