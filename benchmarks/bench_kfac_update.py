@@ -55,8 +55,8 @@ def ppo_loss(distribution, values, actions, old_log_prob, advantages, returns, c
     return policy_loss + 0.5 * (returns - values).pow(2).mean()
 
 
-# name -> (environment, hidden sizes of actor and critic; None: SB3's (64, 64))
-POLICIES: dict[str, tuple[str, list[int] | None]] = {"hopper": ("Hopper-v5", None), "humanoid": ("Humanoid-v5", [256, 256])}
+# name -> (environment, hidden sizes of actor and critic; Hopper's: SB3's default)
+POLICIES: dict[str, tuple[str, list[int]]] = {"hopper": ("Hopper-v5", [64, 64]), "humanoid": ("Humanoid-v5", [256, 256])}
 
 
 def main() -> None:
@@ -75,7 +75,7 @@ def main() -> None:
         compare(*POLICIES[name], args)
 
 
-def compare(env_id: str, net_arch: list[int] | None, args: argparse.Namespace) -> None:
+def compare(env_id: str, net_arch: list[int], args: argparse.Namespace) -> None:
     """Time Adam's and K-FAC's updates of one policy, interleaved, and print their medians, ratio and phases."""
     torch.manual_seed(0)
     env = gym.make(env_id)
@@ -88,7 +88,7 @@ def compare(env_id: str, net_arch: list[int] | None, args: argparse.Namespace) -
         "returns": torch.randn(args.batch),
     }
 
-    arch = {} if net_arch is None else {"policy_kwargs": dict(net_arch=dict(pi=net_arch, vf=net_arch))}
+    arch = {"policy_kwargs": dict(net_arch=dict(pi=net_arch, vf=net_arch))}
     adam_policy = PPO("MlpPolicy", env, device="cpu", seed=0, **arch).policy
     kfac_policy = PPO("MlpPolicy", env, device="cpu", seed=0, **arch).policy
     kfac = KFACOptimizer(kfac_policy, lr=0.03, inv_update_freq=args.inv_update_freq)
@@ -152,7 +152,7 @@ def compare(env_id: str, net_arch: list[int] | None, args: argparse.Namespace) -
             kfac_ms.append(per_update_ms(kfac_update, "kfac"))
     ratios = [k / a for k, a in zip(kfac_ms, adam_ms)]
 
-    hidden = "(64, 64)" if net_arch is None else str(tuple(net_arch))
+    hidden = str(tuple(net_arch))
     n_params = sum(p.numel() for p in kfac_policy.parameters())
     print(
         f"batch {args.batch}, MlpPolicy {env_id} {hidden}, {n_params} parameters, inv_update_freq {args.inv_update_freq}",
