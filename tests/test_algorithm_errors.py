@@ -237,6 +237,36 @@ def test_training_that_only_skips_steps_stops_with_an_error_that_says_why(algo, 
     assert all(torch.isfinite(p).all() for p in critic)
 
 
+@pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
+@pytest.mark.fault(
+    family="numerical",
+    fault="the value targets of every rollout NaN (a critic fitted apart)",
+    outcome=(
+        "each critic step is skipped (Adam's too: its moments and the critic stay finite); after 10 updates in a row, "
+        "`learn()` raises an error saying that the critic's fit took no step"
+    ),
+)
+def test_a_critic_fit_that_only_skips_steps_stops_with_an_error_and_stays_finite(critic_fit):
+    class PoisonedReturns(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.model.rollout_buffer.returns[:] = np.nan  # after the advantages: the actor's update is untouched
+
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=16, seed=0, critic_fit=critic_fit)
+    model.learn(16)
+    _, critic = split_parameters(model.policy)
+    before = [p.detach().clone() for p in critic]
+    with pytest.raises(RuntimeError, match=r"every step of the critic's fit in the last 10 updates was skipped"):
+        model.learn(16 * 20, callback=PoisonedReturns(), reset_num_timesteps=False)
+    assert model.num_timesteps == 16 * 11
+    assert all(torch.equal(a, p) for a, p in zip(before, critic))
+    if critic_fit == "adam":
+        moments = [t for state in model.critic_optimizer.state.values() for t in state.values() if torch.is_tensor(t)]
+        assert moments and all(torch.isfinite(t).all() for t in moments)
+
+
 @pytest.mark.fault(
     family="numerical",
     fault="observations ×1e30 from the start (every curvature recording overflows)",
@@ -261,11 +291,13 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
     fault="one NaN or inf reward under `VecNormalize` (alone, it would make the return variance NaN for good)",
     outcome=(
         "the poisoned statistics are rejected and kept as they were, with a warning; the poisoned update is skipped "
-        "and training goes on; nothing non-finite in the parameters or the saved statistics"
+        "and training goes on; nothing non-finite in the parameters (the critic's by K-FAC or by Adam) or the saved "
+        "statistics"
     ),
 )
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
-def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, tmp_path, caplog):
+@pytest.mark.parametrize("critic_fit", ["auto", "adam"])
+def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, critic_fit, tmp_path, caplog):
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -280,7 +312,7 @@ def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, t
             return obs, bad if self.count == self.at else reward, terminated, truncated, info
 
     env = VecNormalize(DummyVecEnv([lambda: BadRewardAt(gym.make("Pendulum-v1"), at=40)]))
-    model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0)
+    model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0, critic_fit=critic_fit)
     model.learn(16 * 3)  # the poison is in the third rollout
     after_poison = [p.detach().clone() for p in model.policy.parameters()]
     assert "VecNormalizeGuard: non-finite VecNormalize statistics" in caplog.text

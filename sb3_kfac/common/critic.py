@@ -167,13 +167,16 @@ def fit_critic(
     :param batch_size: samples per step (None: the whole rollout)
     :param value_loss: the loss of the values of a batch
     :param distributed: the ranks of data-parallel training, whose gradients are averaged before each step
-    :return: the mean value loss over the steps (``value_loss``, SB3's key) and the explained variance of the fitted
-        critic on the batch
+    :return: the mean value loss over the steps (``value_loss``, SB3's key), the explained variance of the fitted
+        critic on the batch, and how many of the fit's steps were skipped as non-finite (``critic_skipped_steps``) of
+        how many (``critic_steps``)
     """
     losses = []
     kfac = isinstance(optimizer, KFACOptimizer)
     params = [p for group in optimizer.param_groups for p in group["params"]]
     free = [h.params[0] for h in optimizer.registration.free_helpers] if isinstance(optimizer, KFACOptimizer) else []
+    skipped_before = optimizer.skipped_steps if isinstance(optimizer, KFACOptimizer) else 0
+    steps = adam_skipped = 0
     for _ in range(n_epochs):
         for batch in [whole] if batch_size is None else rollout_buffer.get(batch_size):
             if isinstance(optimizer, KFACOptimizer):
@@ -191,15 +194,21 @@ def fit_critic(
             loss.backward()
             if distributed is not None:
                 distributed.average_gradients(params, len(batch.returns))
-            if not kfac:
-                torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)
-            optimizer.step()
+            steps += 1
             losses.append(loss.item())
+            # K-FAC's step checks its own direction; Adam would write a NaN gradient into its moments for good
+            if not kfac and not torch.isfinite(torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)):
+                adam_skipped += 1
+                continue
+            optimizer.step()
     # the critic's gradients are spent: none may reach the actor's step (its gradient clipping, say)
     optimizer.zero_grad(set_to_none=True)
     with torch.no_grad():
         fitted = policy.predict_values(whole.observations).flatten()
+    skipped = optimizer.skipped_steps - skipped_before if isinstance(optimizer, KFACOptimizer) else adam_skipped
     return {
         "value_loss": float(np.mean(losses)),
         "critic_explained_variance": float(explained_variance(fitted.cpu().numpy(), whole.returns.cpu().numpy())),
+        "critic_steps": steps,
+        "critic_skipped_steps": skipped,
     }

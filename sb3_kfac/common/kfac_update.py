@@ -23,7 +23,7 @@ import math
 import pathlib
 import warnings
 from collections.abc import Callable, Iterable
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 import torch
@@ -275,6 +275,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.kfac_kwargs = kfac_kwargs
         self.kl_after_update = None
         self.skipped_updates = 0  # updates in a row that took no step
+        self.critic_skipped_updates = 0  # updates in a row whose critic fit (apart from the actor) took no step
         self.distributed = distributed  # type: ignore[assignment]  # resolved in _setup_model, as load() sets it
 
     def _init_critic(
@@ -672,18 +673,20 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.value_loss,
                 self.distributed,
             )
+            critic_steps = critic_metrics.pop("critic_steps")
             for key, value in critic_metrics.items():
                 self.logger.record(f"train/{key}", value)
+            critic_stalled = critic_metrics["critic_skipped_steps"] == critic_steps
+            self.critic_skipped_updates = self.critic_skipped_updates + 1 if critic_stalled else 0
 
         took_a_step = optimizer.skipped_steps - skipped_before < stepped
         self.skipped_updates = 0 if took_a_step or not stepped else self.skipped_updates + 1
         if self.skipped_updates >= MAX_SKIPPED_UPDATES:
-            raise RuntimeError(
-                f"{type(self).__name__}: every K-FAC step of the last {self.skipped_updates} updates was skipped "
-                f"({optimizer.last_skip_reason}): the parameters have not changed since. Training stops instead of "
-                "running on unchanged; look for NaN or inf in the rewards and observations (and in VecNormalize's "
-                "statistics), or for settings that make every step non-finite."
-            )
+            reason = f"every K-FAC step of the last {self.skipped_updates} updates was skipped ({optimizer.last_skip_reason})"
+            self._stop_stalled(reason, "the parameters")
+        if self.critic_skipped_updates >= MAX_SKIPPED_UPDATES:
+            reason = f"every step of the critic's fit in the last {self.critic_skipped_updates} updates was skipped"
+            self._stop_stalled(reason, "the critic's parameters")
         with torch.no_grad():
             new_distribution = self.policy.get_distribution(whole.observations)
             kl = self.global_mean(mean_kl(old_distribution, new_distribution), len(whole.returns)) if took_a_step else None
@@ -700,6 +703,13 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.logger.record("train/skipped_steps", optimizer.skipped_steps)
         self.logger.record("train/eigh_failures", optimizer.eigh_failures)
         self.logger.record("train/rejected_statistics", optimizer.rejected_statistics)
+
+    def _stop_stalled(self, reason: str, unchanged: str) -> NoReturn:
+        raise RuntimeError(
+            f"{type(self).__name__}: {reason}: {unchanged} have not changed since. Training stops instead of running on "
+            "unchanged; look for NaN or inf in the rewards and observations (and in VecNormalize's statistics), or for "
+            "settings that make every step non-finite."
+        )
 
 
 def _contains(callback: object, kind: type[BaseCallback]) -> bool:

@@ -31,6 +31,7 @@ OWN_SETTINGS = (
     "kfac_kwargs",
     "kl_after_update",
     "skipped_updates",
+    "critic_skipped_updates",
     "critic_fit",
     "critic_learning_rate",
     "n_critic_epochs",
