@@ -25,15 +25,17 @@ STEPS = 3
 
 
 class Net(nn.Module):
-    """Two Linear layers and a free parameter (an output offset, whose Fisher block is diagonal here)."""
+    """Two Linear layers, a one-input Linear without bias (its A factor is 1×1, recorded like a wider layer's, not a
+    free parameter's fixed identity) and a free parameter (an output offset, whose Fisher block is diagonal here)."""
 
     def __init__(self) -> None:
         super().__init__()
         self.body = nn.Sequential(nn.Linear(5, 8), nn.Tanh(), nn.Linear(8, 3))
+        self.gate = nn.Linear(1, 3, bias=False)
         self.offset = nn.Parameter(torch.zeros(3))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.body(x) + self.offset
+        return self.body(x) + self.gate(x[:, :1]) + self.offset
 
 
 def _problem(dtype: torch.dtype = torch.float32) -> tuple[nn.Module, torch.Tensor, torch.Tensor, list[torch.Tensor]]:
@@ -179,7 +181,7 @@ def test_a_process_s_non_finite_batch_is_rejected_by_every_process_alike(tmp_pat
         assert torch.equal(a, b) and torch.isfinite(a).all()
     for rank in ranks:
         assert rank["kfac"]["skipped_steps"] == 1 and rank["kfac"]["steps"] == STEPS - 1
-        assert rank["rejected"] == 3  # the three blocks' statistics of the poisoned recording
+        assert rank["rejected"] == 4  # the four blocks' statistics of the poisoned recording
 
 
 def test_eigendecompositions_are_spread_within_the_greedy_bound_of_the_best_split():

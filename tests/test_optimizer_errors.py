@@ -52,6 +52,14 @@ def test_models_without_trainable_parameters_and_non_modules_are_rejected():
         KFACOptimizer(list(nn.Linear(2, 2).parameters()))  # type: ignore[arg-type]
 
 
+def test_a_second_parameter_group_is_refused_rather_than_never_stepped():
+    model = nn.Sequential(nn.Linear(3, 2), nn.Linear(2, 1))
+    opt = KFACOptimizer(model, params=model[0].parameters())
+    with pytest.raises(ValueError, match="invalid add_param_group.*allowed: the constructor's `params`"):
+        opt.add_param_group({"params": list(model[1].parameters())})
+    assert len(opt.param_groups) == 1
+
+
 def test_step_without_recorded_curvature_is_a_clear_error():
     model = nn.Linear(3, 2)
     opt = KFACOptimizer(model)

@@ -12,8 +12,8 @@ from tests.oracles import conv_patches, damped_kron_solve, homogeneous, kfac_fac
 pytestmark = pytest.mark.usefixtures("float64")
 
 
-def make_mlp(bias: bool = True) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(4, 6, bias=bias), nn.Tanh(), nn.Linear(6, 3, bias=bias))
+def make_mlp(bias: bool = True, inputs: int = 4) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(inputs, 6, bias=bias), nn.Tanh(), nn.Linear(6, 3, bias=bias))
 
 
 def make_conv() -> nn.Sequential:
@@ -77,6 +77,7 @@ CASES = [
     ("mlp", 1e-6, 1, 0.0, 0.0),
     ("mlp", 1e-6, 2, 0.5, 1e-2),
     ("mlp_nobias", 1e-5, 1, 0.0, 0.0),
+    ("mlp_one_input", 1e-5, 2, 0.5, 0.0),  # Linear(1, 6, bias=False): a 1×1 A factor, recorded like any other
     ("conv", None, 1, 0.0, 0.0),
     ("conv", 1e-6, 2, 0.5, 1e-2),
 ]
@@ -85,7 +86,8 @@ CASES = [
 @pytest.mark.parametrize("kind, kl_clip, inv_update_freq, momentum, weight_decay", CASES)
 def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momentum, weight_decay):
     torch.manual_seed(0)
-    model = make_conv() if kind == "conv" else make_mlp(bias=kind != "mlp_nobias")
+    inputs = 1 if kind == "mlp_one_input" else 4
+    model = make_conv() if kind == "conv" else make_mlp(bias=kind not in ("mlp_nobias", "mlp_one_input"), inputs=inputs)
     lr, damping, decay = 0.3, 1e-2, 0.8
     opt = KFACOptimizer(
         model,
@@ -103,7 +105,7 @@ def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momen
     buffers: list[torch.Tensor | None] = [None, None]
     scales = []
     for step in range(4):
-        x = torch.randn(16, 2, 5, 5) if kind == "conv" else torch.randn(16, 4)
+        x = torch.randn(16, 2, 5, 5) if kind == "conv" else torch.randn(16, inputs)
         targets = torch.randn(16, 3)
 
         # oracle: factors from explicit rows, running averages, stale eigenbases, dense solve

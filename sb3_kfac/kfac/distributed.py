@@ -243,7 +243,7 @@ def all_reduce_gradients(
 
 def _shapes(a: Factor, g: Factor) -> tuple[tuple[int, ...] | None, tuple[int, ...]]:
     """The shapes of a block's A and G statistics (None: a free parameter's A, which is [1] and not recorded)."""
-    a_shape = None if a.dim == 1 and a.diagonal else (a.dim, a.dim)
+    a_shape = None if a.fixed else (a.dim, a.dim)
     return a_shape, ((g.dim,) if g.diagonal else (g.dim, g.dim))
 
 

@@ -30,6 +30,7 @@ class Factor:
         self.value: Tensor | None = None
         self.eigvecs: Tensor | None = None
         self.eigvals: Tensor | None = None
+        self.fixed = False  # never recorded: a free parameter's A side (identity)
 
     @classmethod
     def identity(cls, device: torch.device | None = None, dtype: torch.dtype | None = None) -> Factor:
@@ -38,6 +39,7 @@ class Factor:
         Stored as a diagonal factor, so that preconditioning skips its (trivial) rotations.
         """
         factor = cls(1, diagonal=True)
+        factor.fixed = True
         factor.value = torch.ones(1, device=device, dtype=dtype)
         factor.eigvals = torch.ones(1, device=device, dtype=dtype)
         return factor

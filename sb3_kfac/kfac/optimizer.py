@@ -172,7 +172,9 @@ class KFACOptimizer(Optimizer):
         self.factors: dict[str, tuple[Factor, Factor]] = {}
         for helper in self.registration.helpers:
             param = helper.params[0]
-            a = Factor.identity(param.device, param.dtype) if helper.a_dim == 1 else Factor(helper.a_dim)
+            # a layer with one input (Linear(1, n, bias=False)) has a 1×1 A of its own, recorded like any other
+            free = isinstance(helper, FreeParameterHelper)
+            a = Factor.identity(param.device, param.dtype) if free else Factor(helper.a_dim)
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
         self.float32_eigh_dim = float32_eigh_dim
@@ -217,6 +219,16 @@ class KFACOptimizer(Optimizer):
         if not value:  # what is in flight would be installed stale if it were switched on again
             self._background.close()
         self._eigh_async = value
+
+    def add_param_group(self, param_group: dict[str, Any]) -> None:
+        """torch's constructor adds the one group; another could not be stepped, since the blocks are registered at
+        construction: a second :class:`KFACOptimizer` (``params``) covers other parameters."""
+        if self.param_groups:
+            raise ValueError(
+                "KFACOptimizer: invalid add_param_group: its blocks are registered at construction for one parameter "
+                "group; allowed: the constructor's `params` (a second KFACOptimizer over the other parameters)"
+            )
+        super().add_param_group(param_group)
 
     # ----------------------------------------------------------------------------------------------- recording
 
@@ -418,7 +430,7 @@ class KFACOptimizer(Optimizer):
                 + (
                     "; a free parameter needs per-sample gradients: `curvature.per_sample(param, batch_size)` in the "
                     "forward pass or `curvature.backward_per_sample(per_sample_losses)`"
-                    if helper.a_dim == 1
+                    if isinstance(helper, FreeParameterHelper)
                     else ""
                 )
             )
