@@ -39,7 +39,8 @@ class ACKTR(KFACAlgorithm, A2C):
     :param vf_coef: value-function coefficient of the loss (``critic_fit="joint"`` only: a critic fitted apart
         has a loss of its own; another value then gets a warning)
     :param max_grad_norm: clip the gradient to this norm before K-FAC preconditions it; None (the default):
-        no clipping, since the trust region (``kfac_kwargs['kl_clip']``) already bounds the step
+        no clipping: the trust region (``kfac_kwargs['kl_clip']``) scales each step's new direction (with the
+        default heavy-ball momentum, ``dampening`` 0, the step itself can reach 1 / (1 − momentum) times that)
     :param rms_prop_eps: not used (A2C's RMSprop ε); a non-default value gets a warning
     :param use_rms_prop: not used (K-FAC replaces RMSprop); True gets a warning
     :param use_sde: use generalized State Dependent Exploration (gSDE)
@@ -63,8 +64,8 @@ class ACKTR(KFACAlgorithm, A2C):
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
         float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact
-        Fisher block; "damping": by its gradient over ``free_damping``, as the report's code does with the damping and
-        sb3_kfac 0.3.0–0.4.0's ACKTR did; "auto": as PPOKFAC's ``kfac_kwargs`` describe it), weight_decay_mode "gradient",
+        Fisher block; "damping": by its gradient over ``free_damping``, as the report's code does with the damping;
+        "auto": as PPOKFAC's ``kfac_kwargs`` describe it), weight_decay_mode "gradient",
         free_damping None (the free parameters' own damping; None: ``damping``)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),

@@ -94,7 +94,8 @@ class KLAdaptiveLR(BaseCallback):
                 f"PPOKFAC or ACKTR with adaptive_lr=True (got {type(self.model).__name__}"
                 + (" with adaptive_lr=False)" if hasattr(self.model, "adaptive_lr") else ")")
             )
-        # updates before this learn() call (a loaded model's) were adapted for already
+        # updates before this learn() call (a loaded model's) were adapted for already; SB3 counts updates in a
+        # private attribute only (its logger's train/n_updates is not readable from here)
         self._seen_updates = self.model._n_updates
 
     def _on_step(self) -> bool:

@@ -5,10 +5,11 @@ policy's KL, so it can be fitted on its own (``critic_fit``):
 
 * ``"joint"``: the critic's loss is in the training loss and its blocks in the actor's K-FAC optimizer,
   sharing its steps, its learning rate and its trust region (sb3_kfac 0.2.0);
-* ``"kfac"``: a second K-FAC optimizer over the critic's parameters alone, with the Gauss-Newton Fisher of a
-  unit-variance Gaussian output, fitting the value targets in whole-batch steps (the ACKTR code's critic:
-  25 steps per batch, damping 0.1, stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention), after
-  the actor's update (also after PPO's ``target_kl`` early stop: the critic is not the policy);
+* ``"kfac"``: a second K-FAC optimizer over the critic's parameters alone, with the Gauss-Newton matrix of the
+  values (recorded ×4, as the ACKTR code samples it: :func:`~sb3_kfac.common.fisher.critic_fisher_losses`),
+  fitting the value targets in whole-batch steps (the ACKTR code's critic: 25 steps per batch, damping 0.1,
+  stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention), after the actor's update (also after PPO's
+  ``target_kl`` early stop: the critic is not the policy);
 * ``"adam"``: Adam on minibatches, as SB3's PPO and sb3-contrib's TRPO fit their critics (10 epochs of 64).
 
 The critic's parameters are those that only the value path reaches, found by differentiating both heads

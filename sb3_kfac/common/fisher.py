@@ -34,6 +34,7 @@ def policy_forward(
         latent_pi = policy.mlp_extractor.forward_actor(pi_features)
         latent_vf = policy.mlp_extractor.forward_critic(vf_features)
     values = policy.value_net(latent_vf).flatten()
+    # SB3's policies build the distribution from the latent only in this private method (no public one takes a latent)
     if curvature is None:
         return policy._get_action_dist_from_latent(latent_pi), values
     mean_actions = policy.action_net(latent_pi)
@@ -58,6 +59,7 @@ def _per_sample_sde_distribution(
     product, so the parameter does not broadcast over the batch; computed with a (B, *θ.shape) view instead
     (B·k·j multiply-adds, as cheap as the product), the view's gradient rows are the per-sample gradients.
     """
+    # what SB3's proba_distribution stores (its sample() and log_prob() read it back), in the same private attribute
     dist._latent_sde = latent_sde if dist.learn_features else latent_sde.detach()
     std = dist.get_std(curvature.per_sample(log_std, mean_actions.shape[0]))  # (B, k, j)
     variance = torch.einsum("bk,bkj->bj", dist._latent_sde**2, std**2)
@@ -69,9 +71,9 @@ def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_
     """Per-sample Fisher losses ℓᵢ = −log π(ãᵢ | sᵢ) + c·(vᵢ − stopgrad(vᵢ + εᵢ))², ãᵢ ~ π(· | sᵢ), εᵢ ~ N(0, 1).
 
     Actions are sampled from the *current* distribution, so the gradient outer products estimate the true
-    Fisher, not the empirical one (rollout actions are stale from the second epoch on). The critic term is
-    the Gauss-Newton matrix of a unit-variance Gaussian output model, scaled by ``vf_fisher_coef`` c as in
-    the ACKTR reference code.
+    Fisher, not the empirical one (rollout actions are stale from the second epoch on). The critic term
+    records 4c² times the Gauss-Newton matrix JᵀJ of the values (c = ``vf_fisher_coef``; the gradient of
+    c·(v − (v + ε))² is −2cε·J), as the ACKTR reference code's does.
 
     :param distribution: the policy's action distribution for the batch
     :param values: the critic's values for the batch, shape (B,)
@@ -91,8 +93,9 @@ def sampled_fisher_losses(distribution: Distribution, values: Tensor, vf_fisher_
 
 
 def critic_fisher_losses(values: Tensor) -> Tensor:
-    """Per-sample Gauss-Newton losses of the critic, (vᵢ − stopgrad(vᵢ + εᵢ))², εᵢ ~ N(0, 1): the Fisher of a
-    unit-variance Gaussian output model of the values.
+    """Per-sample Gauss-Newton losses of the critic, (vᵢ − stopgrad(vᵢ + εᵢ))², εᵢ ~ N(0, 1), as the ACKTR code
+    samples them: their gradient −2εᵢ·Jᵢ records 4·JᵀJ, four times the Fisher of a unit-variance Gaussian output
+    model of the values (a factor that the damping meets as a quarter of its value).
 
     :param values: the critic's values for the batch, shape (B,)
     :return: per-sample losses, shape (B,)

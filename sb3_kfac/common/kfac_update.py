@@ -11,7 +11,8 @@ One update, top to bottom (``KFACAlgorithm._kfac_train``):
 4. Measure KL(π_old ‖ π_new) over the batch: logged, and read by :class:`KLAdaptiveLR` to adapt η.
 
 ACKTR is this update with one epoch and A2C's loss; with the whole batch and one epoch, PPO's ratio is 1
-and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_epochs=1``.
+and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_epochs=1`` and the same settings
+(their defaults differ: ``free_curvature``).
 """
 
 from __future__ import annotations
@@ -75,9 +76,9 @@ from sb3_kfac.common.saving import (
 )
 from sb3_kfac.kfac import KFACOptimizer
 
-# the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), with
-# log_std by its exact Fisher block: stepped by its damping, as the report's code steps it, the policy's std collapsed
-# early, PPOKFAC's runs stalled and ACKTR's failed on InvertedDoublePendulum (docs/ablation.md); PPOKFAC's own
+# the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), but
+# heavy-ball momentum (dampening 0, where that code's is lr·(1−m)) and log_std by its exact Fisher block: stepped by the
+# damping alone, as that code steps it, the policy's std collapses early (docs/ablation.md); PPOKFAC's own defaults
 # (PPOKFAC.own_kfac_defaults: "auto") step it by a damping of its own
 KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,

@@ -47,7 +47,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param vf_coef: value-function coefficient of the loss (``critic_fit="joint"`` only: a critic fitted apart
         has a loss of its own; another value then gets a warning)
     :param max_grad_norm: clip the gradient to this norm before K-FAC preconditions it; None (the default):
-        no clipping, since the trust region (``kfac_kwargs['kl_clip']``) already bounds the step
+        no clipping: the trust region (``kfac_kwargs['kl_clip']``) scales each step's new direction (with the
+        default heavy-ball momentum, ``dampening`` 0, the step itself can reach 1 / (1 − momentum) times that)
     :param use_sde: use generalized State Dependent Exploration (gSDE)
     :param sde_sample_freq: sample a new gSDE noise matrix every n steps (-1: only at the rollout's start)
     :param rollout_buffer_class: rollout buffer class (None: chosen from the observation space)
@@ -96,7 +97,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
     #: δ 0.01 (the report's: 0.002), the ablation's screen and second stage, and kl_clip 0.01, the report's code's
     trust_region: ClassVar[float] = 0.01
     #: MlpPolicy's log_std stepped by its gradient over 0.2, about 10 times as far as its exact block steps it: ahead
-    #: of the exact block (0.4.0-0.5.x) in the mean AUC over 1M steps × 5 seeds on Reacher, Hopper and HalfCheetah
+    #: of the exact block in the mean AUC over 1M steps × 5 seeds on Reacher, Hopper and HalfCheetah
     #: (docs/ablation.md); other free parameters, which the ablation did not measure, by their exact blocks
     own_kfac_defaults: ClassVar[dict[str, Any]] = dict(free_curvature="auto")
 
