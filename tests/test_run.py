@@ -139,10 +139,15 @@ def test_minibatches_and_vec_envs(algo):
         assert model.policy.optimizer.steps == 2
 
 
-def test_target_kl_stops_the_update_early():
-    """SB3's target_kl: a batch whose approximate KL exceeds 1.5 * target_kl gets no step, nor do later ones."""
+def test_target_kl_stops_the_update_early(monkeypatch):
+    """SB3's target_kl: a batch whose approximate KL exceeds 1.5 * target_kl gets no step, nor do later ones; the
+    stopped step's curvature does not enter the factors either."""
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, n_epochs=4, seed=0, target_kl=1e-12)
+    merged = []
+    merge = model.policy.optimizer.merge_statistics
+    monkeypatch.setattr(model.policy.optimizer, "merge_statistics", lambda stats: (merged.append(1), merge(stats)))
     model.learn(2 * 64)
+    assert len(merged) == 2  # the two steps taken
     # the first step of each update starts at the rollout's policy (KL 0); the second sees the first's KL
     assert model.policy.optimizer.steps == 2
     assert model._n_updates == 2 * 2  # as in SB3's PPO: the stopping epoch counts

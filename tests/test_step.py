@@ -139,7 +139,8 @@ def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momen
 
 
 def test_factors_follow_running_average_of_recordings():
-    """First record sets S = S_new; later ones S ← d·S + (1−d)·S_new; a block without backward records nothing."""
+    """First record sets S = S_new; later ones S ← d·S + (1−d)·S_new; a block without backward, or discarded, records
+    nothing."""
     torch.manual_seed(1)
     model = make_mlp()
     opt = KFACOptimizer(model, stat_decay=0.9)
@@ -154,6 +155,9 @@ def test_factors_follow_running_average_of_recordings():
             fisher_losses(model(x), t).mean().backward()
         with opt.record_curvature():
             model(torch.randn(8, 4))  # forward only: must not enter the averages
+        with opt.record_curvature() as discarded:
+            fisher_losses(model(torch.randn(8, 4)), t).mean().backward()
+            discarded.discard()  # a step that will not be taken: must not either
         model(torch.randn(8, 4)).sum().backward()  # outside any block: must not either
     a, g = opt.factors["2"]
     torch.testing.assert_close(a.value, expected[0])

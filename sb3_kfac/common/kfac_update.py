@@ -142,7 +142,10 @@ def kfac_step(
             curvature.backward_per_sample(fisher_losses, retain_graph=True, params=others)
         else:
             curvature.backward(fisher_losses.mean(), retain_graph=True)
-    result = training_loss(batch, distribution, values)
+        # in the block, so that a stopped update (PPO's target_kl) leaves the factors as a step not taken would
+        result = training_loss(batch, distribution, values)
+        if result is None:
+            curvature.discard()
     if result is None:
         return None
     loss, metrics = result

@@ -237,7 +237,8 @@ class KFACOptimizer(Optimizer):
         """Record Fisher statistics from the forward and backward passes run inside this block.
 
         Only passes inside the block touch the factors; on normal exit the block's statistics enter the
-        running averages (one update per block, however many passes it held).
+        running averages (one update per block, however many passes it held), unless the recorder's
+        :meth:`~sb3_kfac.kfac.recording.CurvatureRecorder.discard` was called.
         """
         if self._recorder is not None:
             raise RuntimeError("KFACOptimizer.record_curvature() blocks cannot be nested")
@@ -254,6 +255,8 @@ class KFACOptimizer(Optimizer):
             # the outputs' hooks hold the recorder: dropping its references to them breaks the cycle, so the
             # graph is freed by reference counting when the caller lets go, not by a later garbage collection
             recorder.targets.clear()
+        if recorder.discarded:
+            return
         stats = self._statistics(recorder)
         if self.distributed is not None:
             reference = self.param_groups[0]["params"][0]

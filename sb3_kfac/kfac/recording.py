@@ -77,6 +77,12 @@ class CurvatureRecorder:
         self.paused = False  # True during the vectorized per-sample pass, whose gradients are not the G statistic
         self.targets: list[Tensor] = []  # recorded outputs and per-sample views: what backward() differentiates
         self.per_sample_params: list[nn.Parameter] = []  # free parameters that entered through per_sample()
+        self.discarded = False
+
+    def discard(self) -> None:
+        """Leave this block's statistics out of the running averages: the step they were recorded for will not be
+        taken (PPO's ``target_kl`` stop). In data-parallel training every process must discard alike."""
+        self.discarded = True
 
     @property
     def active(self) -> bool:
