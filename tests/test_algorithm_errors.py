@@ -286,6 +286,26 @@ def test_observations_whose_curvature_is_never_finite_stop_training_with_the_rea
     assert model.num_timesteps == 16 * 10
 
 
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.fault(
+    family="numerical",
+    fault="`VecNormalize` statistics that are NaN before training (a file saved after the poison)",
+    outcome="`learn()` raises an error before the first rollout: nothing finite to put them back to; the parameters untouched",
+)
+def test_vecnormalize_statistics_poisoned_before_training_are_an_error(algo):
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    env = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    env.ret_rms.var[...] = np.nan
+    model = algo("MlpPolicy", env, n_steps=16, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    with pytest.raises(ValueError, match="VecNormalizeGuard: invalid VecNormalize statistics: not finite before training"):
+        model.learn(32)
+    assert model.num_timesteps == 0
+    assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
+
+
 @pytest.mark.fault(
     family="numerical",
     fault="one NaN or inf reward under `VecNormalize` (alone, it would make the return variance NaN for good)",

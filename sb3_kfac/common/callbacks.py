@@ -182,6 +182,12 @@ class VecNormalizeGuard(BaseCallback):
         self._watched = self._statistics()
         if all(_finite_rms(rms) for rms in self._watched):
             self._saved = [(rms, rms.mean.copy(), rms.var.copy(), rms.count) for rms in self._watched]
+        elif not self._saved:
+            raise ValueError(
+                "VecNormalizeGuard: invalid VecNormalize statistics: not finite before training (loaded from a file "
+                "saved after a NaN or inf reached them?), so there is nothing to put them back to; allowed: finite "
+                "obs_rms and ret_rms (statistics saved before the poison, or fresh ones)"
+            )
 
     def _on_training_start(self) -> None:
         self._on_rollout_start()
