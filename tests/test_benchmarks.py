@@ -744,3 +744,28 @@ def test_the_update_benchmark_times_humanoid_s_wide_policy_beside_hopper_s():
     forward = sum(i * o for i, o in layers)
     backward = forward + sum(i * o for i, o in layers if i != 11)
     assert f"Adam {2 * 64 * (forward + backward) / 1e6:.1f} M" in done.stdout
+
+
+def test_the_trust_region_benchmark_reads_each_update_s_kl_once():
+    """benchmarks/trust_region_kl.py: one KL per update that took a step, the one the update logged as train/kl; the
+    summary's fractions and median against a count done by hand."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_kfac import PPOKFAC
+
+    trust_region_kl = _module("trust_region_kl")
+    logged = []
+
+    class Logged(trust_region_kl.UpdateKL):
+        def _on_rollout_start(self) -> None:
+            if self.model._n_updates:
+                logged.append(self.model.logger.name_to_value.get("train/kl"))
+            super()._on_rollout_start()
+
+    model = PPOKFAC("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2, seed=0), n_steps=32, n_epochs=1, seed=0)
+    callback = Logged()
+    model.learn(32 * 2 * 3, callback=callback)
+    assert len(callback.kls) == 3  # three updates, the last read at the end of training
+    assert callback.kls[:2] == pytest.approx(logged)
+    summary = trust_region_kl.kl_summary([0.005, 0.01, 0.03, 0.06], delta=0.01)
+    assert summary == {"median_over_delta": pytest.approx(2.0), "above_2_delta": 0.5, "above_5_delta": 0.25, "max": 0.06}
