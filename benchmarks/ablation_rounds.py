@@ -555,7 +555,70 @@ TENTH_ROUND = Round(
     train_time_ratios=TENTH_ROUND_TRAIN_TIMES,
     rivals=(EIGHTH_CHOICE, NINTH_CHOICE),
 )
-ROUNDS = (THIRD_ROUND, FOURTH_ROUND, FIFTH_ROUND, SIXTH_ROUND, SEVENTH_ROUND, EIGHTH_ROUND, NINTH_ROUND, TENTH_ROUND)
+
+
+def _kl_overshoot(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """How far the eighth round's choice's updates go past its δ 0.02 over the first 500k steps, per environment and
+    pooled over seeds: the share of updates whose KL is above 5δ, and the largest KL; PPOSGD's largest beside it."""
+    facts = {}
+    for env in ENVS:
+        short = env.split("-")[0].lower()
+        mine, sgd = settings.get((*EIGHTH_CHOICE, env)), settings.get((*PPOSGD, env))
+        if mine is None or sgd is None:
+            facts[f"overshoot_{short}"] = "(no runs)"
+            continue
+        pooled = [np.concatenate([kl[t <= 500_000] for t, kl in r.kls] or [np.array([])]) for r in (mine, sgd)]
+        pooled = [p[np.isfinite(p)] for p in pooled]
+        if not len(pooled[0]) or not len(pooled[1]):
+            facts[f"overshoot_{short}"] = "(no KL recorded)"
+            continue
+        facts[f"overshoot_{short}"] = (
+            f"{np.mean(pooled[0] > 5 * 0.02):.1%} above 5δ, the largest {pooled[0].max():.2f} "
+            f"(PPOSGD's largest {pooled[1].max():.3f})"
+        )
+    return facts
+
+
+ELEVENTH_ROUND = Round(
+    "screen_dampening_0_6",
+    "eleventh",
+    DEFAULTS_0_6,
+    "0.6.0 defaults",
+    "the momentum convention of the ACKTR code, at δ 0.02",
+    (
+        "The trust region's ν = min(1, √(`kl_clip` / (η² Σ⟨V, ∇⟩))) bounds the step η·ν·V, but PPOKFAC's momentum is",
+        "heavy-ball (`dampening` 0): the buffer sums the past steps, and in the steady state the step is η·ν·V / (1 − m),",
+        "ten times what ν was computed for at m = 0.9. The ACKTR code applies its update with lr·(1 − m) instead",
+        "(`dampening` = m here), so that its `kl_clip` bounds the step it takes. The eighth round's choice",
+        "(`kfac_critic_5+delta_0.02+free_damping_0.2`, δ and `kl_clip` 0.02) overshoots on MuJoCo (every seed's first 500k",
+        "steps): Reacher {overshoot_reacher}; Hopper {overshoot_hopper}; HalfCheetah {overshoot_halfcheetah}.",
+        "On InvertedPendulum-v5 at the learning tests' settings (`benchmarks/results/trust_region/inverted_pendulum.md`)",
+        "its seed 0 collapses to a return of 2.8 after one such update, and with `dampening` 0.9 none of its seeds",
+        "passes a KL of 0.21 (returns 310/304/324). The change (`benchmarks/sweeps/ablation.yml`, group",
+        "`screen_dampening_0_6`): the eighth round's choice with `dampening` 0.9,",
+        "`kfac_critic_5+delta_0.02+free_damping_0.2+dampening_0.9`. `KLAdaptiveLR` adapts η to the measured KL, so the",
+        "mean step stays near δ; what changes is whether `kl_clip` bounds the single update.",
+        "",
+        "It is tested against the first {budget} steps of 0.6.0's defaults' 1M-step runs (the seventh round's stage,",
+        "every seed they have), a family of its own. **The rule** (fixed before the round's runs): the change goes on to",
+        "a 1M-step, 5-seed stage if its mean over the three environments of ΔAUC / |PPOSGD's AUC| is above 0 and above",
+        "the eighth round's choice's own (on its round's seeds); otherwise it does not. The damping changes the step's",
+        "length, not its work: no bound on `train()` is needed.",
+    ),
+    facts=_kl_overshoot,
+    rivals=(EIGHTH_CHOICE,),
+)
+ROUNDS = (
+    THIRD_ROUND,
+    FOURTH_ROUND,
+    FIFTH_ROUND,
+    SIXTH_ROUND,
+    SEVENTH_ROUND,
+    EIGHTH_ROUND,
+    NINTH_ROUND,
+    TENTH_ROUND,
+    ELEVENTH_ROUND,
+)
 
 
 @dataclass(frozen=True)
@@ -637,7 +700,8 @@ SEVENTH_STAGE = Stage("final_log_std_step", SEVENTH_ROUND, "log_std_step", "the 
 EIGHTH_STAGE = Stage("final_over_0_6", EIGHTH_ROUND, "over_0_6", "the third round's 1M stage", INCUMBENT_0_6)
 NINTH_STAGE = Stage("final_adam_critic", NINTH_ROUND, "adam_critic", "the third round's 1M stage", INCUMBENT_0_6)
 TENTH_STAGE = Stage("final_combined_0_6", TENTH_ROUND, "combined_0_6", "the third round's 1M stage", INCUMBENT_0_6)
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE, TENTH_STAGE)
+ELEVENTH_STAGE = Stage("final_dampening_0_6", ELEVENTH_ROUND, "dampening_0_6", "the third round's 1M stage", INCUMBENT_0_6)
+STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE, TENTH_STAGE, ELEVENTH_STAGE)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

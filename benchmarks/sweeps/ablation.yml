@@ -399,6 +399,23 @@ groups:
         critic_learning_rate: 0.003
         adaptive_lr_kwargs: {delta: 0.02}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02}
+  # The eleventh round: the eighth round's choice (delta 0.02 with kl_clip 0.02) with the ACKTR code's momentum convention
+  # (dampening 0.9: a steady-state step of eta*nu*V, the step kl_clip bounds, instead of heavy-ball's eta*nu*V/(1-m)), over
+  # 0.6.0's defaults (docs/ablation.md, "The eleventh round"). Tested against the first 500k steps of the seventh round's
+  # 1M-step runs; the rule, fixed before the round's runs, in benchmarks/ablation_rounds.py.
+  screen_dampening_0_6:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Reacher-v5, Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      kfac_critic_5+delta_0.02+free_damping_0.2+dampening_0.9:
+        critic_fit: kfac
+        critic_kfac_kwargs: {weight_decay_mode: damping}
+        n_critic_epochs: 5
+        adaptive_lr_kwargs: {delta: 0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02, dampening: 0.9}
   # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
   # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
   # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
