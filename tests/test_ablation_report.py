@@ -524,8 +524,9 @@ def test_every_figure_a_round_s_intro_quotes_is_read_from_the_runs(round_):
         (rounds.SIXTH_STAGE, "## PPOKFAC's default, from the stages"),
         (rounds.SEVENTH_STAGE, "## PPOKFAC's default, from the stages"),
         (rounds.EIGHTH_STAGE, "## PPOKFAC's default over 0.6.0's, from the stages"),
+        (rounds.ELEVENTH_STAGE, "## PPOKFAC's default over 0.6.0's, from the stages"),
     ],
-    ids=["fourth", "sixth", "seventh", "eighth"],
+    ids=["fourth", "sixth", "seventh", "eighth", "eleventh"],
 )
 def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"
@@ -798,3 +799,31 @@ def test_acktr_s_adam_critic_rule_names_the_log_std_rule_s_choice_as_its_incumbe
     text = "\n".join(tables.acktr_rule(ablation.load(results, 1_000_000), 1_000_000, adam))
     assert text.startswith(f"Between ACKTR's setting by the rule above (`{step.incumbent}`) and the critic fitted by Adam")
     assert "the critic fitted by Adam is ahead on\n3 of 3 (" in text and text.endswith(f"**`{adam.challenger}`**.\n")
+
+
+def test_the_eleventh_round_quotes_the_eighth_round_s_kl_overshoot_over_the_first_500k_steps():
+    from curves import Runs
+
+    steps = np.arange(2048, 1_000_001, 2048, dtype=float)
+    first = int((steps <= 500_000).sum())  # 244 updates within 500k steps
+
+    def runs(setting, env, kl, spike, late_spike):
+        kls = []
+        for _ in (0, 1):
+            values = np.full_like(steps, kl)
+            values[:5] = spike  # five updates per seed far above 5δ = 0.1, within the window
+            values[-1] = late_spike  # past 500k: out of the window
+            kls.append((steps, values))
+        flat = [(steps, np.zeros_like(steps))] * 2
+        return Runs(*setting, env, [0, 1], [1_000_000] * 2, flat, flat, [(np.array([]), np.array([]))] * 2, kls)
+
+    settings = {}
+    for env in rounds.ENVS:
+        settings[(*rounds.EIGHTH_CHOICE, env)] = runs(rounds.EIGHTH_CHOICE, env, 0.01, 0.5, 9.0)
+        settings[(*rounds.PPOSGD, env)] = runs(rounds.PPOSGD, env, 0.03, 0.07, 1.0)
+    facts = rounds.ELEVENTH_ROUND.facts(settings)
+    share = 10 / (2 * first)
+    assert facts["overshoot_hopper"] == f"{share:.1%} above 5δ, the largest 0.50 (PPOSGD's largest 0.070)"
+    assert facts["overshoot_reacher"] == facts["overshoot_halfcheetah"] == facts["overshoot_hopper"]
+    del settings[(*rounds.PPOSGD, "Reacher-v5")]
+    assert rounds.ELEVENTH_ROUND.facts(settings)["overshoot_reacher"] == "(no runs)"
