@@ -9,7 +9,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer
+from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer, VecNormalizeGuard
 from sb3_kfac.common.critic import split_parameters
 
 
@@ -300,10 +300,66 @@ def test_vecnormalize_statistics_poisoned_before_training_are_an_error(algo):
     env.ret_rms.var[...] = np.nan
     model = algo("MlpPolicy", env, n_steps=16, seed=0)
     before = [p.detach().clone() for p in model.policy.parameters()]
-    with pytest.raises(ValueError, match="VecNormalizeGuard: invalid VecNormalize statistics: not finite before training"):
+    with pytest.raises(
+        ValueError, match="VecNormalizeGuard: invalid VecNormalize statistics ret_rms: not finite before training"
+    ):
         model.learn(32)
     assert model.num_timesteps == 0
     assert all(torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
+
+
+@pytest.mark.fault(
+    family="numerical",
+    fault="a `VecNormalizeGuard` passed to a second `learn()` after `set_env()` to statistics that are not finite",
+    outcome="`learn()` raises an error naming the statistic, as for a first call: nothing of the old environment is put back",
+)
+def test_a_guard_used_again_checks_the_environment_of_the_new_learn_call():
+    """A guard passed to a second learn() after set_env() to poisoned statistics: what it saved for the first
+    environment is not what the new one's statistics go back to."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    guard = VecNormalizeGuard()
+    model = PPOKFAC("MlpPolicy", VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")])), n_steps=16, seed=0)
+    model.learn(32, callback=guard)
+    poisoned = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    poisoned.obs_rms.mean[0] = np.inf
+    model.set_env(poisoned)
+    with pytest.raises(ValueError, match="statistics obs_rms: not finite before training"):
+        model.learn(32, callback=guard, reset_num_timesteps=False)
+    assert model.num_timesteps == 32
+
+
+@pytest.mark.fault(
+    family="numerical",
+    fault="a NaN `ret_rms` under `VecNormalize(norm_reward=False)`, or a NaN reward reaching it",
+    outcome="training runs (it scales nothing); a poisoned `ret_rms` is put back, so the saved statistics stay finite",
+)
+def test_statistics_that_normalize_nothing_are_no_error_and_a_nan_reward_leaves_them_finite(tmp_path):
+    """Without reward scaling a NaN ``ret_rms`` scales nothing: training runs. A NaN reward that reaches the
+    ``ret_rms`` VecNormalize still updates (and saves) is put back all the same."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    loaded_nan = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), norm_reward=False)
+    loaded_nan.ret_rms.var[...] = np.nan
+    model = PPOKFAC("MlpPolicy", loaded_nan, n_steps=16, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(48)
+    assert model.num_timesteps == 48
+    assert any(not torch.equal(a, p) for a, p in zip(before, model.policy.parameters()))
+
+    class NaNRewardAt(gym.Wrapper):
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.count = getattr(self, "count", 0) + 1
+            return obs, float("nan") if self.count == 20 else reward, terminated, truncated, info
+
+    env = VecNormalize(DummyVecEnv([lambda: NaNRewardAt(gym.make("Pendulum-v1"))]), norm_reward=False)
+    PPOKFAC("MlpPolicy", env, n_steps=16, seed=0).learn(48)
+    env.save(tmp_path / "vecnormalize.pkl")
+    saved = VecNormalize.load(tmp_path / "vecnormalize.pkl", DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    assert np.isfinite(saved.ret_rms.var).all() and np.isfinite(saved.ret_rms.mean).all()
 
 
 @pytest.mark.fault(

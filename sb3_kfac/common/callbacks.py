@@ -167,34 +167,54 @@ class VecNormalizeGuard(BaseCallback):
     def __init__(self, verbose: int = 0) -> None:
         super().__init__(verbose)
         self.rejected = 0  # how many times the statistics were put back
-        self._saved: list[tuple[Any, np.ndarray, np.ndarray, float]] = []
-        self._watched: list[Any] = []  # the running statistics of the model's VecNormalize
+        self._saved: dict[int, tuple[Any, np.ndarray, np.ndarray, float]] = {}  # id(rms): its values at the rollout's start
+        self._watched: list[Any] = []  # the running statistics of the model's VecNormalize that a step can change
 
-    def _statistics(self) -> list[Any]:
+    def _statistics(self) -> tuple[list[tuple[str, Any]], list[Any]]:
+        """The running statistics that normalize what the model sees, by name (``obs_rms`` where VecNormalize
+        normalizes observations, ``ret_rms`` where it scales rewards), and those a step can change (``ret_rms`` is
+        updated in training even where it scales nothing, and is saved with the rest)."""
         env = self.model.get_vec_normalize_env()
         if env is None:
-            return []
-        obs_rms = list(env.obs_rms.values()) if isinstance(env.obs_rms, dict) else [env.obs_rms]
-        return [*obs_rms, env.ret_rms]
-
-    def _on_rollout_start(self) -> None:
-        # looked up once per rollout, not on every step of the rollout loop
-        self._watched = self._statistics()
-        if all(_finite_rms(rms) for rms in self._watched):
-            self._saved = [(rms, rms.mean.copy(), rms.var.copy(), rms.count) for rms in self._watched]
-        elif not self._saved:
-            raise ValueError(
-                "VecNormalizeGuard: invalid VecNormalize statistics: not finite before training (loaded from a file "
-                "saved after a NaN or inf reached them?), so there is nothing to put them back to; allowed: finite "
-                "obs_rms and ret_rms (statistics saved before the poison, or fresh ones)"
-            )
+            return [], []
+        used = []
+        if env.norm_obs:
+            if isinstance(env.obs_rms, dict):
+                used += [(f"obs_rms[{key!r}]", rms) for key, rms in env.obs_rms.items()]
+            else:
+                used.append(("obs_rms", env.obs_rms))
+        if env.norm_reward:
+            used.append(("ret_rms", env.ret_rms))
+        changing = [rms for name, rms in used if env.training and name != "ret_rms"]
+        if env.training:
+            changing.append(env.ret_rms)
+        return used, changing
 
     def _on_training_start(self) -> None:
+        # values saved in an earlier learn() belong to what was normalized then, perhaps another environment
+        self._saved = {}
+        used, _ = self._statistics()
+        bad = [name for name, rms in used if not _finite_rms(rms)]
+        if bad:
+            raise ValueError(
+                f"VecNormalizeGuard: invalid VecNormalize statistics {', '.join(bad)}: not finite before training "
+                "(loaded from a file saved after a NaN or inf reached them?), so there is nothing to put them back to; "
+                "allowed: finite statistics (saved before the poison, or fresh ones)"
+            )
         self._on_rollout_start()
 
+    def _on_rollout_start(self) -> None:
+        # looked up once per rollout, not on every step of the rollout loop; _on_step keeps them finite in between
+        self._watched = self._statistics()[1]
+        for rms in self._watched:
+            if _finite_rms(rms):
+                self._saved[id(rms)] = (rms, rms.mean.copy(), rms.var.copy(), rms.count)
+
     def _on_step(self) -> bool:
-        if self._watched and not all(_finite_rms(rms) for rms in self._watched):
-            for rms, mean, var, count in self._saved:
+        # a statistic never finite (an unused ret_rms loaded so) has nothing to go back to, and scales nothing
+        poisoned = [self._saved[id(rms)] for rms in self._watched if not _finite_rms(rms) and id(rms) in self._saved]
+        if poisoned:
+            for rms, mean, var, count in poisoned:
                 rms.mean, rms.var, rms.count = mean.copy(), var.copy(), count
             env = self.model.get_vec_normalize_env()
             env.returns[~np.isfinite(env.returns)] = 0.0  # type: ignore[union-attr]
