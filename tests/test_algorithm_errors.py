@@ -258,7 +258,8 @@ def test_a_critic_fit_that_only_skips_steps_stops_with_an_error_and_stays_finite
     model.learn(16)
     _, critic = split_parameters(model.policy)
     before = [p.detach().clone() for p in critic]
-    with pytest.raises(RuntimeError, match=r"every step of the critic's fit in the last 10 updates was skipped"):
+    reason = r"non-finite gradient" if critic_fit == "kfac" else r"Adam's gradient is not finite"
+    with pytest.raises(RuntimeError, match=rf"every step of the critic's fit in the last 10 updates was skipped \({reason}"):
         model.learn(16 * 20, callback=PoisonedReturns(), reset_num_timesteps=False)
     assert model.num_timesteps == 16 * 11
     assert all(torch.equal(a, p) for a, p in zip(before, critic))
@@ -400,3 +401,26 @@ def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, c
     env.save(tmp_path / "vecnormalize.pkl")
     saved = VecNormalize.load(tmp_path / "vecnormalize.pkl", DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
     assert np.isfinite(saved.ret_rms.var).all() and np.isfinite(saved.obs_rms.var).all()
+
+
+@pytest.mark.parametrize("poisoned", ["advantages", "returns"])
+@pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
+def test_one_update_with_a_step_between_stalled_ones_starts_the_count_again(poisoned, critic_fit):
+    """9 updates that skip every step, 1 that does not, 9 more: no 10 in a row, so training goes on (the actor's count
+    with NaN advantages, the critic's with NaN value targets)."""
+
+    class PoisonedButOne(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.rollouts = getattr(self, "rollouts", 0) + 1
+            if self.rollouts != 10:
+                getattr(self.model.rollout_buffer, poisoned)[:] = np.nan
+
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=16, seed=0, critic_fit=critic_fit)
+    model.learn(16)
+    model.learn(16 * 19, callback=PoisonedButOne(), reset_num_timesteps=False)
+    assert model.num_timesteps == 16 * 20
+    stalled = model.skipped_updates if poisoned == "advantages" else model.critic_skipped_updates
+    assert stalled == 9

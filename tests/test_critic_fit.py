@@ -80,8 +80,8 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
     torch.testing.assert_close(step1, lr * nu * directions[0], rtol=1e-3, atol=1e-3 * float(step1.abs().max()))
     torch.testing.assert_close(step2, lr * nu * directions[1], rtol=1e-3, atol=1e-3 * float(step2.abs().max()))
     assert critic_opt.last_trust_scale == pytest.approx(nu, rel=1e-3)
-    assert set(metrics) == {"value_loss", "critic_explained_variance", "critic_steps", "critic_skipped_steps"}
-    assert (metrics["critic_steps"], metrics["critic_skipped_steps"]) == (1, 0)
+    assert set(metrics.metrics()) == {"value_loss", "critic_explained_variance", "critic_skipped_steps"}
+    assert (metrics.steps, metrics.skipped_steps, metrics.skip_reason, metrics.stalled) == (1, 0, None, False)
     assert all(p.grad is None for p in critic_opt.param_groups[0]["params"]), "the critic's gradients are spent"
     # the actor: parameters, optimizer state (momentum, factors, η) as they were
     for name, param in policy.named_parameters():

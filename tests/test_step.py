@@ -140,7 +140,7 @@ def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momen
 
 def test_factors_follow_running_average_of_recordings():
     """First record sets S = S_new; later ones S ← d·S + (1−d)·S_new; a block without backward, or discarded, records
-    nothing."""
+    nothing, nor does a paused part of a block."""
     torch.manual_seed(1)
     model = make_mlp()
     opt = KFACOptimizer(model, stat_decay=0.9)
@@ -158,6 +158,11 @@ def test_factors_follow_running_average_of_recordings():
         with opt.record_curvature() as discarded:
             fisher_losses(model(torch.randn(8, 4)), t).mean().backward()
             discarded.discard()  # a step that will not be taken: must not either
+        with opt.record_curvature() as curvature:
+            fisher_losses(model(x), t).mean().backward()
+            with curvature.pause():  # a training loss that runs the model again: must not either
+                fisher_losses(model(torch.randn(8, 4)), t).mean().backward()
+        expected = (0.9 * expected[0] + 0.1 * a_new, 0.9 * expected[1] + 0.1 * g_new)  # that block's own recording
         model(torch.randn(8, 4)).sum().backward()  # outside any block: must not either
     a, g = opt.factors["2"]
     torch.testing.assert_close(a.value, expected[0])

@@ -20,6 +20,7 @@ the two heads share no parameter.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -145,6 +146,73 @@ def make_critic_optimizer(
     return torch.optim.Adam(params, lr=learning_rate, eps=1e-5)
 
 
+@dataclass(frozen=True)
+class CriticFit:
+    """What one fit of the critic did.
+
+    :param value_loss: the mean value loss over the fit's steps
+    :param explained_variance: the fitted critic's explained variance on the rollout
+    :param steps: the fit's steps
+    :param skipped_steps: how many of them were skipped as non-finite
+    :param skip_reason: why the last skipped one was (None: none was)
+    """
+
+    value_loss: float
+    explained_variance: float
+    steps: int
+    skipped_steps: int
+    skip_reason: str | None
+
+    @property
+    def stalled(self) -> bool:
+        """Every step was skipped: the critic has not changed."""
+        return self.skipped_steps == self.steps
+
+    def metrics(self) -> dict[str, float]:
+        """What is logged, under ``train/``: SB3's ``value_loss`` and this fit's own figures."""
+        return {
+            "value_loss": self.value_loss,
+            "critic_explained_variance": self.explained_variance,
+            "critic_skipped_steps": self.skipped_steps,
+        }
+
+
+def _critic_step(
+    policy: ActorCriticPolicy,
+    optimizer: torch.optim.Optimizer,
+    params: list[nn.Parameter],
+    batch: Any,
+    value_loss: ValueLoss,
+    distributed: Distributed | None,
+) -> tuple[float, bool]:
+    """One step of the critic on ``batch``: its loss, and whether the step was taken (K-FAC checks its own direction;
+    Adam's gradient is checked here, as a NaN would enter its moments for good)."""
+    if isinstance(optimizer, KFACOptimizer):
+        free = [h.params[0] for h in optimizer.registration.free_helpers]
+        skipped_before = optimizer.skipped_steps
+        with optimizer.record_curvature() as curvature:
+            values = policy.predict_values(batch.observations).flatten()
+            fisher_losses = critic_fisher_losses(values)
+            if free:  # a critic's own free parameters (a norm layer's scale) need per-sample gradients
+                curvature.backward_per_sample(fisher_losses, retain_graph=True, params=free)
+            else:
+                curvature.backward(fisher_losses.mean(), retain_graph=True)
+    else:
+        values = policy.predict_values(batch.observations).flatten()
+    loss = value_loss(batch, values)
+    optimizer.zero_grad()
+    loss.backward()
+    if distributed is not None:
+        distributed.average_gradients(params, len(batch.returns))
+    if isinstance(optimizer, KFACOptimizer):
+        optimizer.step()
+        return loss.item(), optimizer.skipped_steps == skipped_before
+    if not torch.isfinite(torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)):
+        return loss.item(), False
+    optimizer.step()
+    return loss.item(), True
+
+
 def fit_critic(
     policy: ActorCriticPolicy,
     optimizer: torch.optim.Optimizer,
@@ -154,7 +222,7 @@ def fit_critic(
     batch_size: int | None,
     value_loss: ValueLoss,
     distributed: Distributed | None = None,
-) -> dict[str, float]:
+) -> CriticFit:
     """Fit the critic to the rollout's value targets: ``n_epochs`` passes in batches of ``batch_size``.
 
     K-FAC steps record the critic's Gauss-Newton Fisher on the same forward pass as the loss; the actor's
@@ -168,48 +236,30 @@ def fit_critic(
     :param batch_size: samples per step (None: the whole rollout)
     :param value_loss: the loss of the values of a batch
     :param distributed: the ranks of data-parallel training, whose gradients are averaged before each step
-    :return: the mean value loss over the steps (``value_loss``, SB3's key), the explained variance of the fitted
-        critic on the batch, and how many of the fit's steps were skipped as non-finite (``critic_skipped_steps``) of
-        how many (``critic_steps``)
+    :return: what the fit did
     """
-    losses = []
-    kfac = isinstance(optimizer, KFACOptimizer)
     params = [p for group in optimizer.param_groups for p in group["params"]]
-    free = [h.params[0] for h in optimizer.registration.free_helpers] if isinstance(optimizer, KFACOptimizer) else []
-    skipped_before = optimizer.skipped_steps if isinstance(optimizer, KFACOptimizer) else 0
-    steps = adam_skipped = 0
+    losses, taken = [], []
     for _ in range(n_epochs):
         for batch in [whole] if batch_size is None else rollout_buffer.get(batch_size):
-            if isinstance(optimizer, KFACOptimizer):
-                with optimizer.record_curvature() as curvature:
-                    values = policy.predict_values(batch.observations).flatten()
-                    fisher_losses = critic_fisher_losses(values)
-                    if free:  # a critic's own free parameters (a norm layer's scale) need per-sample gradients
-                        curvature.backward_per_sample(fisher_losses, retain_graph=True, params=free)
-                    else:
-                        curvature.backward(fisher_losses.mean(), retain_graph=True)
-            else:
-                values = policy.predict_values(batch.observations).flatten()
-            loss = value_loss(batch, values)
-            optimizer.zero_grad()
-            loss.backward()
-            if distributed is not None:
-                distributed.average_gradients(params, len(batch.returns))
-            steps += 1
-            losses.append(loss.item())
-            # K-FAC's step checks its own direction; Adam would write a NaN gradient into its moments for good
-            if not kfac and not torch.isfinite(torch.nn.utils.clip_grad_norm_(params, ADAM_MAX_GRAD_NORM)):
-                adam_skipped += 1
-                continue
-            optimizer.step()
+            loss, took = _critic_step(policy, optimizer, params, batch, value_loss, distributed)
+            losses.append(loss)
+            taken.append(took)
     # the critic's gradients are spent: none may reach the actor's step (its gradient clipping, say)
     optimizer.zero_grad(set_to_none=True)
     with torch.no_grad():
         fitted = policy.predict_values(whole.observations).flatten()
-    skipped = optimizer.skipped_steps - skipped_before if isinstance(optimizer, KFACOptimizer) else adam_skipped
-    return {
-        "value_loss": float(np.mean(losses)),
-        "critic_explained_variance": float(explained_variance(fitted.cpu().numpy(), whole.returns.cpu().numpy())),
-        "critic_steps": steps,
-        "critic_skipped_steps": skipped,
-    }
+    skipped = taken.count(False)
+    if not skipped:
+        reason = None
+    elif isinstance(optimizer, KFACOptimizer):
+        reason = optimizer.last_skip_reason
+    else:
+        reason = "Adam's gradient is not finite (non-finite value targets or observations?)"
+    return CriticFit(
+        float(np.mean(losses)),
+        float(explained_variance(fitted.cpu().numpy(), whole.returns.cpu().numpy())),
+        len(taken),
+        skipped,
+        reason,
+    )

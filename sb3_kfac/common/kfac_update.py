@@ -8,7 +8,10 @@ One update, top to bottom (``KFACAlgorithm._kfac_train``):
    *current* policy plus the critic's Gauss-Newton term records the factors (``kfac_step``).
 3. The training loss of the algorithm (PPO's clipped surrogate, or A2C's policy gradient) is computed on the
    same forward pass, and its gradient gets one K-FAC trust-region step.
-4. Measure KL(π_old ‖ π_new) over the batch: logged, and read by :class:`KLAdaptiveLR` to adapt η.
+4. Where every step of the last 10 updates was skipped as non-finite, stop with an error that says why.
+5. A critic fitted apart (``critic_fit`` "kfac" or "adam"): its own passes over the rollout, its own optimizer
+   (:func:`~sb3_kfac.common.critic.fit_critic`), with the same stop for a fit that takes no step.
+6. Measure KL(π_old ‖ π_new) over the batch: logged, and read by :class:`KLAdaptiveLR` to adapt η.
 
 ACKTR is this update with one epoch and A2C's loss; with the whole batch and one epoch, PPO's ratio is 1
 and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_epochs=1`` and the same settings
@@ -142,12 +145,13 @@ def kfac_step(
             curvature.backward_per_sample(fisher_losses, retain_graph=True, params=others)
         else:
             curvature.backward(fisher_losses.mean(), retain_graph=True)
-        # in the block, so that a stopped update (PPO's target_kl) leaves the factors as a step not taken would
-        result = training_loss(batch, distribution, values)
+        # in the block, so that a stopped update (PPO's target_kl) leaves the factors as a step not taken would;
+        # paused, so that a loss that runs the policy again adds no rows to them
+        with curvature.pause():
+            result = training_loss(batch, distribution, values)
         if result is None:
             curvature.discard()
-    if result is None:
-        return None
+            return None
     loss, metrics = result
     optimizer.zero_grad()
     loss.backward()
@@ -665,9 +669,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             self._n_updates += 1
             if stop:
                 break
+        took_a_step = optimizer.skipped_steps - skipped_before < stepped
+        self.skipped_updates = 0 if took_a_step or not stepped else self.skipped_updates + 1
+        if self.skipped_updates >= MAX_SKIPPED_UPDATES:
+            reason = f"every K-FAC step of the last {self.skipped_updates} updates was skipped ({optimizer.last_skip_reason})"
+            self._stop_stalled(reason, "the parameters")
 
         if self.critic_optimizer is not None:
-            critic_metrics = fit_critic(
+            fit = fit_critic(
                 self.policy,
                 self.critic_optimizer,
                 self.rollout_buffer,
@@ -677,20 +686,15 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self.value_loss,
                 self.distributed,
             )
-            critic_steps = critic_metrics.pop("critic_steps")
-            for key, value in critic_metrics.items():
+            for key, value in fit.metrics().items():
                 self.logger.record(f"train/{key}", value)
-            critic_stalled = critic_metrics["critic_skipped_steps"] == critic_steps
-            self.critic_skipped_updates = self.critic_skipped_updates + 1 if critic_stalled else 0
-
-        took_a_step = optimizer.skipped_steps - skipped_before < stepped
-        self.skipped_updates = 0 if took_a_step or not stepped else self.skipped_updates + 1
-        if self.skipped_updates >= MAX_SKIPPED_UPDATES:
-            reason = f"every K-FAC step of the last {self.skipped_updates} updates was skipped ({optimizer.last_skip_reason})"
-            self._stop_stalled(reason, "the parameters")
-        if self.critic_skipped_updates >= MAX_SKIPPED_UPDATES:
-            reason = f"every step of the critic's fit in the last {self.critic_skipped_updates} updates was skipped"
-            self._stop_stalled(reason, "the critic's parameters")
+            self.critic_skipped_updates = self.critic_skipped_updates + 1 if fit.stalled else 0
+            if self.critic_skipped_updates >= MAX_SKIPPED_UPDATES:
+                reason = (
+                    f"every step of the critic's fit in the last {self.critic_skipped_updates} updates was skipped "
+                    f"({fit.skip_reason})"
+                )
+                self._stop_stalled(reason, "the critic's parameters")
         with torch.no_grad():
             new_distribution = self.policy.get_distribution(whole.observations)
             kl = self.global_mean(mean_kl(old_distribution, new_distribution), len(whole.returns)) if took_a_step else None

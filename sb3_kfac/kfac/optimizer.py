@@ -265,7 +265,7 @@ class KFACOptimizer(Optimizer):
 
     def _forward_hook(self, helper: ModuleHelper, inputs: tuple[Any, ...], output: Tensor) -> None:
         recorder = self._recorder
-        if recorder is None or not torch.is_grad_enabled():
+        if recorder is None or recorder.paused or not torch.is_grad_enabled():
             return
         # statistics of detached tensors build no graph: no no_grad() context needed on this hot path
         recorder.accumulator(helper.name).add_a(helper.a_statistic(inputs[0].detach()))

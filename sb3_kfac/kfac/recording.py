@@ -4,8 +4,9 @@ the output gradients' G statistics, and the free parameters' per-sample gradient
 
 from __future__ import annotations
 
+import contextlib
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -88,6 +89,16 @@ class CurvatureRecorder:
     def active(self) -> bool:
         return self._optimizer._recorder is self and not self.paused
 
+    @contextlib.contextmanager
+    def pause(self) -> Iterator[None]:
+        """Record nothing inside, neither A rows from forward passes nor G rows from backward passes: for work
+        inside the block that is not the Fisher loss's (a training loss that runs the model again)."""
+        before, self.paused = self.paused, True
+        try:
+            yield
+        finally:
+            self.paused = before
+
     def accumulator(self, name: str) -> Accumulator:
         return self.accumulators.setdefault(name, Accumulator())
 
@@ -169,13 +180,10 @@ class CurvatureRecorder:
             self._free_helper(param, "backward_per_sample")
         if free:
             eye = torch.eye(losses.shape[0], device=losses.device, dtype=losses.dtype)
-            self.paused = True
-            try:
+            with self.pause():
                 grads = torch.autograd.grad(
                     losses, free, grad_outputs=eye, is_grads_batched=True, retain_graph=True, allow_unused=True
                 )
-            finally:
-                self.paused = False
             self.add_per_sample_grads({p: g for p, g in zip(free, grads) if g is not None})
         if self.targets:
             self.backward(losses.mean(), retain_graph=retain_graph)
