@@ -59,8 +59,15 @@ class UpdateKL(BaseCallback):
 
 
 def kl_summary(kls: list[float], delta: float) -> dict[str, float]:
-    """The median of KL/δ, the fractions of updates whose KL is above 2δ and 5δ, and the largest KL."""
+    """The median of KL/δ, the fractions of updates whose KL is above 2δ and 5δ, and the largest KL (NaN where no
+    update took a step).
+
+    :param kls: the KL of each update that took a step
+    :param delta: the trust region δ
+    """
     values = np.asarray(kls, dtype=float)
+    if not len(values):
+        return dict.fromkeys(("median_over_delta", "above_2_delta", "above_5_delta", "max"), float("nan"))
     return {
         "median_over_delta": float(np.median(values) / delta),
         "above_2_delta": float(np.mean(values > 2 * delta)),
@@ -70,12 +77,21 @@ def kl_summary(kls: list[float], delta: float) -> dict[str, float]:
 
 
 def run(algo: str, env_id: str, seed: int, kwargs: dict[str, Any], steps: int) -> tuple[float, dict[str, float]]:
-    """One seed of the threshold case: (mean return of the last 100 training episodes, the KL summary)."""
+    """One seed of the threshold case: (mean return of the last 100 training episodes, NaN where no episode ended;
+    the KL summary).
+
+    :param algo: "ppokfac" or "acktr"
+    :param env_id: the environment
+    :param seed: the seed
+    :param kwargs: the algorithm's keyword arguments besides the case's
+    :param steps: the training budget
+    """
     env = make_vec_env(env_id, n_envs=8, seed=seed)
     model = ALGOS[algo]("MlpPolicy", env, n_steps=128, seed=seed, **kwargs)
     kl = UpdateKL()
     model.learn(steps, callback=kl)
-    mean_return = float(np.mean([episode["r"] for episode in model.ep_info_buffer or ()]))
+    returns = [episode["r"] for episode in model.ep_info_buffer or ()]
+    mean_return = float(np.mean(returns)) if returns else float("nan")
     return mean_return, kl_summary(kl.kls, float(model.adaptive_lr_kwargs["delta"]))
 
 

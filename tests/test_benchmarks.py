@@ -747,25 +747,47 @@ def test_the_update_benchmark_times_humanoid_s_wide_policy_beside_hopper_s():
 
 
 def test_the_trust_region_benchmark_reads_each_update_s_kl_once():
-    """benchmarks/trust_region_kl.py: one KL per update that took a step, the one the update logged as train/kl; the
-    summary's fractions and median against a count done by hand."""
+    """benchmarks/trust_region_kl.py: one KL per update that took a step, as KL(π_old ‖ π_new) computed here from the
+    policy before and after each train(); the summary's fractions and median against a count done by hand."""
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
+    from torch.distributions import kl_divergence
 
     from sb3_kfac import PPOKFAC
 
     trust_region_kl = _module("trust_region_kl")
-    logged = []
-
-    class Logged(trust_region_kl.UpdateKL):
-        def _on_rollout_start(self) -> None:
-            if self.model._n_updates:
-                logged.append(self.model.logger.name_to_value.get("train/kl"))
-            super()._on_rollout_start()
-
     model = PPOKFAC("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2, seed=0), n_steps=32, n_epochs=1, seed=0)
-    callback = Logged()
-    model.learn(32 * 2 * 3, callback=callback)
-    assert len(callback.kls) == 3  # three updates, the last read at the end of training
-    assert callback.kls[:2] == pytest.approx(logged)
+    measured = []
+    train = model.train
+
+    def measured_train() -> None:
+        observations = torch.as_tensor(model.rollout_buffer.observations.reshape(64, -1))
+        with torch.no_grad():
+            before = model.policy.get_distribution(observations).distribution.probs.clone()
+        train()
+        with torch.no_grad():
+            after = model.policy.get_distribution(observations).distribution.probs
+        if not torch.isnan(torch.as_tensor(model.rollout_buffer.advantages)).any():  # the skipped update has none
+            old, new = (torch.distributions.Categorical(probs=p) for p in (before, after))
+            measured.append(kl_divergence(old, new).mean().item())
+
+    model.train = measured_train
+
+    class SkipSecond(BaseCallback):  # NaN advantages in the second rollout: its step is skipped
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.rollouts = getattr(self, "rollouts", 0) + 1
+            if self.rollouts == 2:
+                self.model.rollout_buffer.advantages[:] = np.nan
+
+    callback = trust_region_kl.UpdateKL()
+    model.learn(32 * 2 * 4, callback=[SkipSecond(), callback])
+    assert len(measured) == 3 and len(callback.kls) == 3  # four updates, one skipped, the last read at the end
+    # float32 KLs of 1e-6 to 1e-3, from log-probabilities there and probabilities here; one update off would be far off
+    assert callback.kls == pytest.approx(measured, rel=1e-2, abs=1e-8)
+    empty = trust_region_kl.kl_summary([], delta=0.01)
+    assert all(np.isnan(v) for v in empty.values())
     summary = trust_region_kl.kl_summary([0.005, 0.01, 0.03, 0.06], delta=0.01)
     assert summary == {"median_over_delta": pytest.approx(2.0), "above_2_delta": 0.5, "above_5_delta": 0.25, "max": 0.06}

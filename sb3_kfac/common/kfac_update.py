@@ -713,6 +713,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         self.logger.record("train/rejected_statistics", optimizer.rejected_statistics)
 
     def _stop_stalled(self, reason: str, unchanged: str) -> NoReturn:
+        """Stop training that takes no step: it would run on with nothing changing.
+
+        :param reason: what was skipped, and why
+        :param unchanged: what has not changed since, "the parameters" or "the critic's parameters"
+        """
         raise RuntimeError(
             f"{type(self).__name__}: {reason}: {unchanged} have not changed since. Training stops instead of running on "
             "unchanged; look for NaN or inf in the rewards and observations (and in VecNormalize's statistics), or for "

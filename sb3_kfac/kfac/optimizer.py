@@ -222,7 +222,11 @@ class KFACOptimizer(Optimizer):
 
     def add_param_group(self, param_group: dict[str, Any]) -> None:
         """torch's constructor adds the one group; another could not be stepped, since the blocks are registered at
-        construction: a second :class:`KFACOptimizer` (``params``) covers other parameters."""
+        construction: a second :class:`KFACOptimizer` (``params``) covers other parameters.
+
+        :param param_group: the group (torch's format)
+        :raises ValueError: where the optimizer has its group already
+        """
         if self.param_groups:
             raise ValueError(
                 "KFACOptimizer: invalid add_param_group: its blocks are registered at construction for one parameter "
