@@ -365,9 +365,12 @@ def _between_stages(
                     ]
                 )
             )
-            if wins and math.isfinite(change):
+            if wins and math.isfinite(change) and variant not in dict(incumbent.unfit):
                 winners[variant] = change
-            lines.append(f"| {stage.group} | `{variant}` | {where} | {change:.2f} | {'wins' if wins else 'loses'} |")
+            outcome = ("wins" if wins else "loses") + (", cannot be a default" if variant in dict(incumbent.unfit) else "")
+            lines.append(f"| {stage.group} | `{variant}` | {where} | {change:.2f} | {outcome} |")
+    unfit = [f"`{variant}` cannot be a default: {why}." for variant, why in incumbent.unfit if variant in seen]
+    lines += ["", *unfit] if unfit else []
     so_far = f" so far ({waiting} candidate(s) wait for runs)" if waiting else ""
     if winners:
         best = max(winners, key=lambda v: winners[v])  # the first of equals: the earlier stage's

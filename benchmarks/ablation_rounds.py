@@ -632,6 +632,8 @@ class Incumbent:
     :param compared_with: whose runs a stage reads beside its own, after "against"
     :param heading: the heading of the section that applies the rule between its stages
     :param between_stages: that section's paragraph: the rule between its stages, fixed before their runs
+    :param unfit: (candidate, why) of candidates that cannot be a default whatever their runs say (a default must pass
+        tests/test_learning.py at thresholds set from its seeds); the rule between stages passes over them
     """
 
     setting: tuple[str, str]
@@ -640,6 +642,7 @@ class Incumbent:
     compared_with: str
     heading: str
     between_stages: tuple[str, ...]
+    unfit: tuple[tuple[str, str], ...] = ()
 
 
 INCUMBENT_0_4 = Incumbent(
@@ -669,6 +672,16 @@ INCUMBENT_0_6 = Incumbent(
         "had runs): if the candidates of more than one stage win their rules, PPOKFAC's default becomes the one with the",
         "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps against 0.6.0's defaults",
         "(PPOSGD's runs: the second stage's, 5 seeds; a tie: the earlier stage's).",
+    ),
+    unfit=(
+        (
+            "kfac_critic_5+delta_0.02+free_damping_0.2",
+            "on InvertedPendulum-v5 at the learning tests' settings (tests/test_learning.py's threshold case, seeds 0-2)"
+            " its seed 0 ends at a return of 2.8, below random play's 8, after one update whose KL reached 5.8"
+            " (`benchmarks/results/trust_region/inverted_pendulum.md`): no threshold set from its seeds would test that"
+            " it learns. Written down on 2026-12-22, after this stage's runs; the learning tests have been a condition"
+            " of every default since 0.5.0",
+        ),
     ),
 )
 

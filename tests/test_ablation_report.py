@@ -827,3 +827,34 @@ def test_the_eleventh_round_quotes_the_eighth_round_s_kl_overshoot_over_the_firs
     assert facts["overshoot_reacher"] == facts["overshoot_halfcheetah"] == facts["overshoot_hopper"]
     del settings[(*rounds.PPOSGD, "Reacher-v5")]
     assert rounds.ELEVENTH_ROUND.facts(settings)["overshoot_reacher"] == "(no runs)"
+
+
+def test_the_rule_between_stages_passes_over_a_candidate_that_cannot_be_a_default(tmp_path):
+    """The winner with the largest mean is unfit (a learning test it fails): the next winner becomes the default, and
+    the page says why the first cannot."""
+    import dataclasses
+
+    results = tmp_path / "runs"
+    results.mkdir()
+    pposgd, defaults = (-200, 4000, 1000), (-1000, 1000, 500)
+    levels = {"broad": (-800, 1400, 700), "narrow": (-1100, 3000, 900)}  # broad ranks first by the mean
+    for i, env in enumerate(rounds.ENVS):
+        for seed in range(5):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, pposgd[i] + seed)
+            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, defaults[i] + seed)
+            for variant, level in levels.items():
+                write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
+    settings = ablation.load(results, 1_000_000)
+    incumbent = dataclasses.replace(rounds.INCUMBENT_0_4, unfit=(("broad", "its seed 0 collapses on a learning test"),))
+    stages = [
+        (dataclasses.replace(rounds.FOURTH_STAGE, incumbent=incumbent), {"narrow"}),
+        (dataclasses.replace(rounds.SIXTH_STAGE, incumbent=incumbent), {"broad"}),
+    ]
+    section = "\n".join(ablation.defaults_section(settings, stages, 1_000_000))
+    rows = {line.split(" | ")[1]: line for line in section.splitlines() if line.startswith("| final")}
+    assert rows["`broad`"].endswith("| wins, cannot be a default |") and rows["`narrow`"].endswith("| wins |")
+    assert "`broad` cannot be a default: its seed 0 collapses on a learning test." in section
+    assert "PPOKFAC's default is **`narrow`**." in section
+    # nothing else fit to win: the defaults stay
+    section = "\n".join(ablation.defaults_section(settings, stages[1:], 1_000_000))
+    assert f"stays **`{rounds.DEFAULTS_0_4[1]}`**." in section
