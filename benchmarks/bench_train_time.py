@@ -4,8 +4,8 @@ The report (Sec. 4.4) says K-FAC optimizes faster because PPOKFAC needs 2 update
 whole 2048-sample batch) where PPOSGD needs 320 (10 epochs of 32 minibatches of 64). Both algorithms learn in
 this process on one torch thread, alternating one iteration (2048 steps) each, so that drifts of the machine
 hit both; only ``train()`` is timed (rollouts excluded). ACKTR (1 K-FAC update per batch) is timed too. PPOKFAC
-and ACKTR run twice: at their defaults (the critic fitted apart, 5 K-FAC steps per batch) and with
-``report_settings()`` (the report's joint critic).
+and ACKTR run twice: at their defaults (the critic fitted apart: PPOKFAC's by Adam in 5 epochs of 512, ACKTR's by 5
+K-FAC steps per batch) and with ``report_settings()`` (the report's joint critic).
 
 The ``-f64`` settings decompose every factor in float64 (``float32_eigh_dim=None``), the optimizer's behaviour
 before that option, and the ``-async`` ones in a background thread (``eigh_async=True``), which has a core of
@@ -42,9 +42,9 @@ from sb3_kfac.kfac.factors import Factor
 
 
 def _both_optimizers(kwargs: dict[str, Any], **setting: Any) -> dict[str, Any]:
-    """The same settings with ``setting`` in the actor's K-FAC optimizer and, fitted apart, the critic's."""
+    """The same settings with ``setting`` in the actor's K-FAC optimizer and, fitted apart by K-FAC, the critic's."""
     changed = {**kwargs, "kfac_kwargs": {**kwargs.get("kfac_kwargs", {}), **setting}}
-    if kwargs.get("critic_fit", "auto") != "joint":
+    if kwargs.get("critic_fit") == "kfac":
         changed["critic_kfac_kwargs"] = {**kwargs.get("critic_kfac_kwargs", {}), **setting}
     return changed
 
@@ -56,8 +56,13 @@ SETTINGS: dict[str, tuple[type, dict[str, Any]]] = {
     "PPOKFAC-report-f64": (PPOKFAC, _both_optimizers(report_settings(), float32_eigh_dim=None)),
     "PPOKFAC-async": (PPOKFAC, _both_optimizers({}, eigh_async=True)),
     "PPOKFAC-report-async": (PPOKFAC, _both_optimizers(report_settings(), eigh_async=True)),
-    # the critic fitted by Adam: as PPOSGD fits its own (10 epochs of 64 at 3e-4), and in fewer, larger steps
-    "PPOKFAC-adam-critic": (PPOKFAC, dict(critic_fit="adam")),
+    # the critic fitted by its own K-FAC (0.3.0-0.6.x's default); by Adam as PPOSGD fits its own (10 epochs of 64 at
+    # 3e-4), and in fewer, larger steps (5 x 512 at 3e-3: the default since 0.7.0)
+    "PPOKFAC-kfac-critic": (PPOKFAC, dict(critic_fit="kfac")),
+    "PPOKFAC-adam-critic": (
+        PPOKFAC,
+        dict(critic_fit="adam", n_critic_epochs=10, critic_batch_size=64, critic_learning_rate=3e-4),
+    ),
     "PPOKFAC-adam-critic-10x512": (
         PPOKFAC,
         dict(critic_fit="adam", n_critic_epochs=10, critic_batch_size=512, critic_learning_rate=2e-3),
@@ -181,11 +186,12 @@ def main() -> None:
     print(f"machine: {cpu_name()}, {os.cpu_count()} cores, torch {torch.__version__}, 1 thread")
     print(f"{args.env}, 2048 steps per iteration, {args.iterations} timed iterations after {args.warmup} warm-up ones")
     updates = {
-        "PPOKFAC": "2 + 5 critic K-FAC steps",
-        "PPOKFAC-f64": "2 + 5 critic K-FAC steps",
+        "PPOKFAC": "2 + 20 critic Adam steps on 512",
+        "PPOKFAC-kfac-critic": "2 + 5 critic K-FAC steps",
+        "PPOKFAC-f64": "2 + 20 critic Adam steps on 512",
         "PPOKFAC-report": "2 joint K-FAC steps",
         "PPOKFAC-report-f64": "2 joint K-FAC steps",
-        "PPOKFAC-async": "2 + 5 critic K-FAC steps",
+        "PPOKFAC-async": "2 + 20 critic Adam steps on 512",
         "PPOKFAC-report-async": "2 joint K-FAC steps",
         "PPOKFAC-adam-critic": "2 + 320 critic Adam steps on 64",
         "PPOKFAC-adam-critic-10x512": "2 + 40 critic Adam steps on 512",

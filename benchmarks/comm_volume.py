@@ -1,6 +1,8 @@
 """Values that data-parallel K-FAC exchanges per recording, step and refresh, for SB3's MlpPolicy (docs/distributed.md).
 
-Counted from the blocks of PPOKFAC's optimizers at its defaults (the actor's, and the critic's own): the
+Counted from the blocks of PPOKFAC's optimizers with the critic fitted by its own K-FAC (``critic_fit="kfac"``: the
+actor's optimizer, and the critic's; the default Adam critic exchanges its gradients alone, the critic row's middle
+column, on each of its steps): the
 statistics' all-reduce carries every block's A and G (or G's diagonal), the gradients' all-reduce every
 parameter and a flag for it, the eigendecompositions' broadcasts d + d² values per dense factor that is
 decomposed. The row counts, and a check, travel apart as a few int64 values.
@@ -37,7 +39,7 @@ def main() -> None:
     print("| policy | optimizer | statistics per recording | gradients per step | eigendecompositions per refresh |")
     print("|---|---|---|---|---|")
     for env, policy_kwargs in POLICIES.items():
-        model = PPOKFAC("MlpPolicy", env, n_steps=64, policy_kwargs=policy_kwargs)
+        model = PPOKFAC("MlpPolicy", env, n_steps=64, policy_kwargs=policy_kwargs, critic_fit="kfac")
         for label, optimizer in (("actor", model.policy.optimizer), ("critic", model.critic_optimizer)):
             assert isinstance(optimizer, KFACOptimizer)
             cells = [f"{n:,} ({4 * n / 1e6:.3f} MB)".replace(",", " ") for n in volume(optimizer)]

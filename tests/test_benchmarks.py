@@ -577,14 +577,16 @@ def test_the_end_to_end_benchmark_counts_each_optimizer_s_state():
     # Adam: two moments per parameter, and a float32 step count per parameter tensor (13)
     assert int(rows["PPOSGD"][5]) == 2 * 4 * params + 4 * 13
 
-    # K-FAC, actor and critic: per layer A and G with their eigenvectors and eigenvalues; log_std's [1] (value and
-    # eigenvalue) and 1 x 1 G, stepped by its damping (PPOKFAC's default for MlpPolicy): its value, never decomposed;
-    # a momentum buffer per parameter
+    # K-FAC, the actor: per layer A and G with their eigenvectors and eigenvalues; log_std's [1] (value and eigenvalue)
+    # and 1 x 1 G, stepped by its damping (PPOKFAC's default for MlpPolicy): its value, never decomposed; a momentum
+    # buffer per parameter. Adam, the critic (PPOKFAC's default fit): two moments per parameter, a step per tensor (6)
     def layer(inputs: int, outputs: int) -> int:
         return 2 * (inputs + 1) ** 2 + (inputs + 1) + 2 * outputs**2 + outputs
 
-    factors = 2 * (layer(3, 64) + layer(64, 64) + layer(64, 1)) + 2 + 1
-    assert int(rows["PPOKFAC"][5]) == 4 * (factors + params)
+    actor_params = critic_params = (params - 1) // 2
+    actor_params += 1  # log_std
+    factors = layer(3, 64) + layer(64, 64) + layer(64, 1) + 2 + 1
+    assert int(rows["PPOKFAC"][5]) == 4 * (factors + actor_params) + 2 * 4 * critic_params + 4 * 6
 
 
 def test_the_train_time_benchmark_s_float64_contenders_decompose_every_factor_in_float64():

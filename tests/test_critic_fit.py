@@ -155,6 +155,8 @@ class LinearExtractor(BaseFeaturesExtractor):
         ),
         (dict(critic_fit="joint", n_critic_epochs=5), "invalid n_critic_epochs=5; allowed: None with critic_fit='joint'"),
         (dict(critic_fit="adam", critic_kfac_kwargs={}), "invalid critic_kfac_kwargs=\\{\\}; allowed: None unless"),
+        # PPOKFAC's "auto" fits its critic by Adam: K-FAC settings for it would not be used
+        (dict(critic_kfac_kwargs=dict(damping=0.3)), "invalid critic_kfac_kwargs=.*; allowed: None unless critic_fit='kfac'$"),
         (dict(critic_fit="adam", critic_learning_rate=0.0), "invalid critic_learning_rate=0.0; allowed: a finite float > 0"),
         (dict(critic_fit="kfac", critic_learning_rate=float("inf")), "invalid critic_learning_rate=inf"),
         (dict(critic_fit="kfac", n_critic_epochs=0), "invalid n_critic_epochs=0; allowed: an int >= 1"),
@@ -236,13 +238,24 @@ def test_a_batch_norm_extractor_is_split_without_touching_its_statistics():
     model.learn(64)
 
 
-@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
-def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo):
+@pytest.mark.parametrize("algo, fit", [(PPOKFAC, "adam"), (ACKTR, "kfac")])
+def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo, fit):
+    """PPOKFAC's critic of its own by Adam (5 epochs of 512 at 3e-3), ACKTR's by K-FAC: the ablation's choices."""
     separate = algo("MlpPolicy", "Pendulum-v1", n_steps=64)
-    assert separate.critic_fit == "kfac" and isinstance(separate.critic_optimizer, KFACOptimizer)
-    critic_modules = {id(h.module) for h in separate.critic_optimizer.registration.module_helpers}
-    value_layers = [*separate.policy.mlp_extractor.value_net, separate.policy.value_net]
-    assert critic_modules == {id(m) for m in value_layers if isinstance(m, nn.Linear)}
+    value_layers = [
+        m for m in (*separate.policy.mlp_extractor.value_net, separate.policy.value_net) if isinstance(m, nn.Linear)
+    ]
+    assert separate.critic_fit == fit
+    if fit == "kfac":
+        assert isinstance(separate.critic_optimizer, KFACOptimizer)
+        critic_modules = {id(h.module) for h in separate.critic_optimizer.registration.module_helpers}
+        assert critic_modules == {id(m) for m in value_layers}
+        assert (separate.critic_learning_rate, separate.n_critic_epochs, separate.critic_batch_size) == (0.1, 5, None)
+    else:
+        assert isinstance(separate.critic_optimizer, torch.optim.Adam)
+        critic_params = {id(p) for group in separate.critic_optimizer.param_groups for p in group["params"]}
+        assert critic_params == {id(p) for m in value_layers for p in m.parameters()}
+        assert (separate.critic_learning_rate, separate.n_critic_epochs, separate.critic_batch_size) == (3e-3, 5, 512)
     # a features extractor with parameters, shared by both heads (SB3's default for CnnPolicy): one joint optimizer
     shared = algo("MlpPolicy", "Pendulum-v1", n_steps=64, policy_kwargs=dict(features_extractor_class=LinearExtractor))
     assert shared.critic_fit == "joint" and shared.critic_optimizer is None
@@ -255,11 +268,15 @@ def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo):
     fault="critic settings with `critic_fit='auto'` for a policy whose heads share parameters",
     outcome="`ValueError` naming the settings that would not be used, the shared parameters and the two ways out",
 )
-def test_auto_with_a_shared_critic_refuses_critic_settings_it_would_not_use():
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_auto_with_a_shared_critic_refuses_critic_settings_it_would_not_use(algo):
     kwargs = dict(n_steps=64, policy_kwargs=dict(features_extractor_class=LinearExtractor))
-    with pytest.raises(ValueError, match=r"n_critic_epochs, critic_kfac_kwargs would not be used; pass policy_kwargs="):
-        PPOKFAC("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, critic_kfac_kwargs=dict(damping=0.3), **kwargs)
-    PPOKFAC("MlpPolicy", "Pendulum-v1", critic_kfac_kwargs=dict(damping=0.1), **kwargs)  # the defaults: nothing lost
+    with pytest.raises(ValueError, match=r"n_critic_epochs would not be used; pass policy_kwargs="):
+        algo("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, **kwargs)
+    if algo is ACKTR:  # its "auto" fits a critic of its own by K-FAC, so it takes K-FAC settings for it
+        with pytest.raises(ValueError, match=r"n_critic_epochs, critic_kfac_kwargs would not be used; pass policy_kwargs="):
+            algo("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, critic_kfac_kwargs=dict(damping=0.3), **kwargs)
+        algo("MlpPolicy", "Pendulum-v1", critic_kfac_kwargs=dict(damping=0.1), **kwargs)  # the defaults: nothing lost
 
 
 def test_report_settings_are_sb3_kfac_0_2_0_s_defaults():

@@ -15,6 +15,8 @@ def test_acktr_equals_ppokfac_with_one_epoch(env_id, preset):
     settings = dict(n_steps=256, seed=3, kfac_kwargs=kfac_kwargs)
     if preset == "report":
         settings = {**report_settings(), **settings}
+    else:  # the critic apart by K-FAC in both: ACKTR's "auto" fits it so, PPOKFAC's by Adam
+        settings["critic_fit"] = "kfac"
     # 3 updates: the second and third start from adapted learning rates and running-average factors. Each model
     # is built (which seeds the global random generators) and trained before the next one is built.
     acktr = ACKTR("MlpPolicy", env_id, **settings)

@@ -80,8 +80,8 @@ def test_auto_is_each_algorithm_s_and_a_bad_value_names_it():
     # the critic has no log_std: "auto" is the actor's only, named before any environment is built
     critic_only = r"invalid critic_kfac_kwargs free_curvature='auto'; allowed: one of \('exact', 'damping'\) \('auto' is kfac_"
     with pytest.raises(ValueError, match="PPOKFAC: " + critic_only):
-        PPOKFAC("MlpPolicy", "no-such-env-v0", critic_kfac_kwargs=dict(free_curvature="auto"))
-    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64)
+        PPOKFAC("MlpPolicy", "no-such-env-v0", critic_fit="kfac", critic_kfac_kwargs=dict(free_curvature="auto"))
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, critic_fit="kfac")
     with pytest.raises(ValueError, match="PPOKFAC: " + critic_only):
         model._apply_loaded_settings({"critic_kfac_kwargs": {"free_curvature": "auto"}})
 

@@ -54,6 +54,7 @@ def test_round_trip_restores_kfac_state_and_continues_identically(algo, eigh_asy
         seed=0,
         device=device,
         kfac_kwargs=kfac_kwargs,
+        critic_fit="kfac",
         critic_kfac_kwargs=critic_kfac_kwargs,
     )
     model.learn(4 * 128)  # 4 steps (PPOKFAC: 8) with eigenbases every 3: stale ones are in use
@@ -266,7 +267,7 @@ def test_free_damping_is_saved_and_a_model_saved_without_it_runs_as_it_was_train
     [
         (dict(kfac_kwargs=dict(max_dense_dim=2)), "invalid kfac_kwargs max_dense_dim=2; allowed: the saved 1024", {}),
         (dict(kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0", {}),
-        (dict(critic_kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0", {}),
+        (dict(critic_kfac_kwargs=dict(damping=-1.0)), "invalid damping=-1.0", dict(critic_fit="kfac")),
         (dict(learning_rate=float("inf")), "invalid learning_rate=inf", {}),
         (
             dict(critic_kfac_kwargs=dict(damping=0.3)),

@@ -170,7 +170,7 @@ def test_every_yaml_entry_builds_its_model_and_env(algo, key, tmp_path):
             assert model.adaptive_lr == entry.get("adaptive_lr", True)
             assert model.adaptive_lr_kwargs == {**type(model).adaptive_lr_defaults(), **entry.get("adaptive_lr_kwargs", {})}
             # "auto": Atari's CNN is shared by actor and critic, so the two are fitted jointly
-            assert model.critic_fit == entry.get("critic_fit", "joint" if key == "atari" else "kfac")
+            assert model.critic_fit == entry.get("critic_fit", "joint" if key == "atari" else type(model).auto_critic_fit)
         hidden = [m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")]
         if key == "atari":
             assert model.observation_space.shape == (4, 84, 84)

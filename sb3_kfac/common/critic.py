@@ -57,9 +57,10 @@ CRITIC_KFAC_DEFAULTS: dict[str, Any] = dict(
 )
 
 # the defaults that depend on the fit: (learning rate, passes over the rollout, batch size; None: the whole rollout).
-# K-FAC: 5 steps, not the reference's 25, which cost 0.3-0.5 of PPOSGD's train() where 5 cost 0.05-0.09; what each
-# learns is in docs/ablation.md
-CRITIC_FIT_DEFAULTS: dict[str, tuple[float, int, int | None]] = {"kfac": (0.1, 5, None), "adam": (3e-4, 10, 64)}
+# K-FAC: 5 steps, not the reference's 25, which cost 0.3-0.5 of PPOSGD's train() where 5 cost 0.05-0.09. Adam: 5 epochs
+# of 512 at 3e-3, the ablation's ninth round, where PPOSGD's own fit (10 epochs of 64 at 3e-4) costs 0.44-0.48 of its
+# train() and 5 x 512 0.07-0.08; what each learns is in docs/ablation.md
+CRITIC_FIT_DEFAULTS: dict[str, tuple[float, int, int | None]] = {"kfac": (0.1, 5, None), "adam": (3e-3, 5, 512)}
 
 # SB3's PPO clips its (joint) gradient at this norm; the Adam critic fits as PPOSGD's critic does
 ADAM_MAX_GRAD_NORM = 0.5

@@ -15,7 +15,7 @@ One update, top to bottom (``KFACAlgorithm._kfac_train``):
 
 ACKTR is this update with one epoch and A2C's loss; with the whole batch and one epoch, PPO's ratio is 1
 and its clipped surrogate has A2C's gradient, so ACKTR equals PPOKFAC with ``n_epochs=1`` and the same settings
-(their defaults differ: ``free_curvature``).
+(their defaults differ: ``free_curvature``, and how ``critic_fit="auto"`` fits a critic of its own).
 """
 
 from __future__ import annotations
@@ -100,8 +100,8 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
 )
 
 
-# "auto": a critic fitted apart by its own K-FAC where it shares no parameter with the actor, else jointly (as
-# ACKTR's Atari code fits its shared trunk)
+# "auto": a critic fitted apart (each algorithm's auto_critic_fit) where it shares no parameter with the actor, else
+# jointly (as ACKTR's Atari code fits its shared trunk)
 ALGORITHM_CRITIC_FITS = ("auto", *CRITIC_FITS)
 
 
@@ -192,6 +192,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     trust_region: ClassVar[float] = 0.01
     #: the actor's K-FAC settings in which the algorithm's defaults differ from KFAC_DEFAULTS (besides ``kl_clip``)
     own_kfac_defaults: ClassVar[dict[str, Any]] = {}
+    #: how ``critic_fit="auto"`` fits a critic that shares no parameter with the actor, from the algorithm's ablation
+    auto_critic_fit: ClassVar[str] = "kfac"
     # set by _init_kfac
     vf_fisher_coef: float
     adaptive_lr: bool
@@ -304,13 +306,15 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 ("critic_kfac_kwargs", critic_kfac_kwargs),
             ]:
                 check(algorithm, name, value, value is None, "None with critic_fit='joint' (set critic_fit='kfac' or 'adam')")
-        if critic_fit not in ("kfac", "auto"):
+        kfac_fits = ("kfac", "auto") if self.auto_critic_fit == "kfac" else ("kfac",)
+        if critic_fit not in kfac_fits:
+            fits = " or ".join(repr(f) for f in kfac_fits)
             check(
                 algorithm,
                 "critic_kfac_kwargs",
                 critic_kfac_kwargs,
                 critic_kfac_kwargs is None,
-                "None unless critic_fit='kfac' (or 'auto')",
+                f"None unless critic_fit={fits}",
             )
         self.critic_fit = critic_fit
         self.critic_learning_rate = critic_learning_rate  # type: ignore[assignment]
@@ -416,13 +420,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         return [(name, getattr(self, name), defaults[name].default) for name in ("vf_coef", "vf_fisher_coef")]
 
     def _choose_critic_fit(self, algorithm: str) -> None:
-        """critic_fit="auto": "kfac" where the critic shares no parameter with the actor, else "joint"."""
+        """critic_fit="auto": the algorithm's ``auto_critic_fit`` where the critic shares no parameter with the actor,
+        else "joint"."""
         if not any(p.requires_grad for p in self.policy.parameters()):
             self.critic_fit = "joint"  # nothing to split: the optimizer's own error says what is wrong
             return
         shared = shared_parameters(self.policy)
         if not shared:
-            self.critic_fit = "kfac"
+            self.critic_fit = self.auto_critic_fit
             self._resolve_critic(algorithm)
             return
         given = [

@@ -77,13 +77,14 @@ class PPOKFAC(KFACAlgorithm, PPO):
         "gradient", free_damping None (the free parameters' own damping; None: ``damping``, and 0.2 where "auto"
         steps log_std by its damping)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
-        the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it),
+        the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it,
+        in fewer and larger ones),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
-        the report's description and sb3_kfac 0.2.0's) or ``"auto"`` (the default: ``"kfac"``, or ``"joint"``
+        the report's description and sb3_kfac 0.2.0's) or ``"auto"`` (the default: ``"adam"``, or ``"joint"``
         where the critic shares parameters with the actor, as a shared CNN does)
-    :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-4 for "adam")
-    :param n_critic_epochs: the critic's passes over the rollout per update (None: 5 for "kfac", 10 for "adam")
-    :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 64 for "adam")
+    :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-3 for "adam")
+    :param n_critic_epochs: the critic's passes over the rollout per update (None: 5 for "kfac", 5 for "adam")
+    :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 512 for "adam")
     :param critic_kfac_kwargs: keyword arguments of the critic's :class:`~sb3_kfac.KFACOptimizer` (``"kfac"`` only): defaults
         momentum 0.9, dampening 0.9, stat_decay 0.95, damping 0.1, kl_clip 0.3, weight_decay 3e-4, weight_decay_mode "damping",
         inv_update_freq 2, float32_eigh_dim 256, eigh_async False (the ACKTR code's value-function optimizer, its weight decay
@@ -100,6 +101,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
     #: of the exact block in the mean AUC over 1M steps × 5 seeds on Reacher, Hopper and HalfCheetah
     #: (docs/ablation.md); other free parameters, which the ablation did not measure, by their exact blocks
     own_kfac_defaults: ClassVar[dict[str, Any]] = dict(free_curvature="auto")
+    #: the critic fitted by Adam (5 epochs of 512 at 3e-3): the ablation's ninth round, at 1M steps × 5 seeds ahead of
+    #: the critic's own K-FAC in the mean AUC on Reacher and Hopper (docs/ablation.md, "PPOKFAC's default over 0.6.0's")
+    auto_critic_fit: ClassVar[str] = "adam"
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,

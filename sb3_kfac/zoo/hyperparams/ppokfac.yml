@@ -3,7 +3,7 @@
 # MuJoCo: the settings of Song & Wu's report (Experiments): (64, 64) tanh networks for actor and critic
 # ((256, 256) on Humanoid), batches of 2048 steps, 2 epochs, each K-FAC step on the whole batch, initial
 # learning rate 0.03 adapted by the KL rule; with PPOKFAC's defaults where the ablation (docs/ablation.md) chose
-# them over the report's: the critic fitted apart by its own K-FAC (5 steps per batch) and delta 0.01 (the
+# them over the report's: the critic fitted apart by Adam (5 epochs of 512 at 3e-3 per batch) and delta 0.01 (the
 # report's: 0.002; kfac_kwargs' kl_clip 0.01, the report's code's); log_std stepped by its gradient over a damping of
 # its own, 0.2 (the report describes its exact Fisher block; its code steps it over the damping 0.01). The report's
 # exact settings: add
