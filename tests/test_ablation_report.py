@@ -597,6 +597,17 @@ def test_stages_over_0_6_are_set_against_0_6_s_defaults_and_ranked_apart_from_th
     assert "### Against 0.6.0's defaults" in stage and "above 0.6.0's defaults' on 0 of 3 environments" in stage
 
 
+def _write_stage_levels(results, pposgd, defaults, levels):
+    """5 seeds at 1M steps per environment (Reacher, Hopper, HalfCheetah): PPOSGD, 0.4.0's defaults and each variant at
+    its level, seed s at level + s."""
+    for i, env in enumerate(rounds.ENVS):
+        for seed in range(5):
+            write_run(results, "pposgd", "default", env, seed, 1_000_000, pposgd[i] + seed)
+            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, defaults[i] + seed)
+            for variant, level in levels.items():
+                write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
+
+
 def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_mean_relative_change(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()
@@ -610,12 +621,7 @@ def test_of_stages_whose_candidates_win_the_default_is_the_one_with_the_largest_
         "third": (-950, 1100, 400),  # ahead on Reacher and Hopper
         "behind": (-1100, 900, 400),
     }
-    for i, env in enumerate(rounds.ENVS):
-        for seed in range(5):
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, pposgd[i] + seed)
-            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, defaults[i] + seed)
-            for variant, level in levels.items():
-                write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
+    _write_stage_levels(results, pposgd, defaults, levels)
     settings = ablation.load(results, 1_000_000)
 
     def mean_change(variant: str) -> float:  # (AUC − 0.4.0's) / |PPOSGD's|, averaged over the environments, by hand
@@ -838,12 +844,7 @@ def test_the_rule_between_stages_passes_over_a_candidate_that_cannot_be_a_defaul
     results.mkdir()
     pposgd, defaults = (-200, 4000, 1000), (-1000, 1000, 500)
     levels = {"broad": (-800, 1400, 700), "narrow": (-1100, 3000, 900)}  # broad ranks first by the mean
-    for i, env in enumerate(rounds.ENVS):
-        for seed in range(5):
-            write_run(results, "pposgd", "default", env, seed, 1_000_000, pposgd[i] + seed)
-            write_run(results, *rounds.DEFAULTS_0_4, env, seed, 1_000_000, defaults[i] + seed)
-            for variant, level in levels.items():
-                write_run(results, "ppokfac", variant, env, seed, 1_000_000, level[i] + seed)
+    _write_stage_levels(results, pposgd, defaults, levels)
     settings = ablation.load(results, 1_000_000)
     incumbent = dataclasses.replace(rounds.INCUMBENT_0_4, unfit=(("broad", "its seed 0 collapses on a learning test"),))
     stages = [
