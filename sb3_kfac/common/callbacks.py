@@ -193,7 +193,7 @@ class VecNormalizeGuard(BaseCallback):
     def _on_training_start(self) -> None:
         # values saved in an earlier learn() belong to what was normalized then, perhaps another environment
         self._saved = {}
-        used, _ = self._statistics()
+        used, changing = self._statistics()
         bad = [name for name, rms in used if not _finite_rms(rms)]
         if bad:
             raise ValueError(
@@ -201,11 +201,15 @@ class VecNormalizeGuard(BaseCallback):
                 "(loaded from a file saved after a NaN or inf reached them?), so there is nothing to put them back to; "
                 "allowed: finite statistics (saved before the poison, or fresh ones)"
             )
-        self._on_rollout_start()
+        self._watch(changing)
 
     def _on_rollout_start(self) -> None:
         # looked up once per rollout, not on every step of the rollout loop; _on_step keeps them finite in between
-        self._watched = self._statistics()[1]
+        self._watch(self._statistics()[1])
+
+    def _watch(self, changing: list[Any]) -> None:
+        """Watch ``changing`` through the rollout, and save what each finite one holds now to put it back to."""
+        self._watched = changing
         for rms in self._watched:
             if _finite_rms(rms):
                 self._saved[id(rms)] = (rms, rms.mean.copy(), rms.var.copy(), rms.count)

@@ -182,14 +182,15 @@ def _critic_step(
     policy: ActorCriticPolicy,
     optimizer: torch.optim.Optimizer,
     params: list[nn.Parameter],
+    free: list[nn.Parameter],
     batch: Any,
     value_loss: ValueLoss,
     distributed: Distributed | None,
 ) -> tuple[float, bool]:
     """One step of the critic on ``batch``: its loss, and whether the step was taken (K-FAC checks its own direction;
-    Adam's gradient is checked here, as a NaN would enter its moments for good)."""
+    Adam's gradient is checked here, as a NaN would enter its moments for good). ``free`` are the K-FAC critic's free
+    parameters, whose curvature needs per-sample gradients."""
     if isinstance(optimizer, KFACOptimizer):
-        free = [h.params[0] for h in optimizer.registration.free_helpers]
         skipped_before = optimizer.skipped_steps
         with optimizer.record_curvature() as curvature:
             values = policy.predict_values(batch.observations).flatten()
@@ -240,10 +241,11 @@ def fit_critic(
     :return: what the fit did
     """
     params = [p for group in optimizer.param_groups for p in group["params"]]
+    free = [h.params[0] for h in optimizer.registration.free_helpers] if isinstance(optimizer, KFACOptimizer) else []
     losses, taken = [], []
     for _ in range(n_epochs):
         for batch in [whole] if batch_size is None else rollout_buffer.get(batch_size):
-            loss, took = _critic_step(policy, optimizer, params, batch, value_loss, distributed)
+            loss, took = _critic_step(policy, optimizer, params, free, batch, value_loss, distributed)
             losses.append(loss)
             taken.append(took)
     # the critic's gradients are spent: none may reach the actor's step (its gradient clipping, say)
