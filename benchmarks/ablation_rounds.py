@@ -608,6 +608,29 @@ ELEVENTH_ROUND = Round(
     facts=_kl_overshoot,
     rivals=(EIGHTH_CHOICE,),
 )
+# 0.7.0's defaults: the ninth round's choice, chosen at 1M steps by the rule between stages over 0.6.0's
+DEFAULTS_0_7 = NINTH_CHOICE
+
+TWELFTH_ROUND = Round(
+    "screen_gae_lambda_0_7",
+    "twelfth",
+    DEFAULTS_0_7,
+    "0.7.0 defaults",
+    "GAE's λ 0.97 over 0.7.0's defaults",
+    (
+        "0.7.0's defaults (`adam_critic_5x512+delta_0.01+free_damping_0.2`) trail PPOSGD most on Hopper, and late: at 1M",
+        "steps × 5 seeds their AUC is 2003 against 2091 and their return at 1M 2185 against 2692 (\"The ninth round at 1M",
+        "steps × 5 seeds\"), where the critic's explained variance on each new batch is already 0.97–1.00. GAE's λ sets",
+        "how far the advantages look past the critic: the ACKTR code uses 0.97, PPOKFAC and PPOSGD SB3's 0.95. The change",
+        "(`benchmarks/sweeps/ablation.yml`, group `screen_gae_lambda_0_7`): `gae_lambda` 0.97 over 0.7.0's defaults,",
+        "`adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97`.",
+        "",
+        "It is tested against the first {budget} steps of 0.7.0's defaults' 1M-step runs (the ninth round's stage, every",
+        "seed they have), a family of its own. **The rule** (fixed before the round's runs): the change goes on to a",
+        "1M-step, 5-seed stage if its mean over the three environments of ΔAUC / |PPOSGD's AUC| is above 0; otherwise it",
+        "does not. λ changes the advantages, not the work: no bound on `train()` is needed.",
+    ),
+)
 ROUNDS = (
     THIRD_ROUND,
     FOURTH_ROUND,
@@ -618,6 +641,7 @@ ROUNDS = (
     NINTH_ROUND,
     TENTH_ROUND,
     ELEVENTH_ROUND,
+    TWELFTH_ROUND,
 )
 
 
@@ -685,6 +709,22 @@ INCUMBENT_0_6 = Incumbent(
     ),
 )
 
+INCUMBENT_0_7 = Incumbent(
+    DEFAULTS_0_7,
+    "0.7.0's defaults",
+    "0.7.0 defaults",
+    "PPOSGD's runs of the second stage and 0.7.0's defaults' of the ninth round's stage",
+    "## PPOKFAC's default over 0.7.0's, from the stages",
+    (
+        "Each stage over 0.7.0's defaults sets its candidate against 0.7.0's defaults alone (their 1M-step runs: the",
+        "ninth round's stage, 5 seeds). **The rule between these stages** (fixed on 2026-12-22, before any of them had",
+        "runs): if the candidates of more than one stage win their rules, PPOKFAC's default becomes the one with the",
+        "largest mean over the three environments of ΔAUC / |PPOSGD's AUC| over 1M steps against 0.7.0's defaults",
+        "(PPOSGD's runs: the second stage's, 5 seeds; a tie: the earlier stage's), of those that can be a default (they",
+        "pass tests/test_learning.py at thresholds set from their seeds).",
+    ),
+)
+
 
 @dataclass(frozen=True)
 class Stage:
@@ -714,7 +754,18 @@ EIGHTH_STAGE = Stage("final_over_0_6", EIGHTH_ROUND, "over_0_6", "the third roun
 NINTH_STAGE = Stage("final_adam_critic", NINTH_ROUND, "adam_critic", "the third round's 1M stage", INCUMBENT_0_6)
 TENTH_STAGE = Stage("final_combined_0_6", TENTH_ROUND, "combined_0_6", "the third round's 1M stage", INCUMBENT_0_6)
 ELEVENTH_STAGE = Stage("final_dampening_0_6", ELEVENTH_ROUND, "dampening_0_6", "the third round's 1M stage", INCUMBENT_0_6)
-STAGES = (THIRD_STAGE, FOURTH_STAGE, SIXTH_STAGE, SEVENTH_STAGE, EIGHTH_STAGE, NINTH_STAGE, TENTH_STAGE, ELEVENTH_STAGE)
+TWELFTH_STAGE = Stage("final_gae_lambda_0_7", TWELFTH_ROUND, "gae_lambda_0_7", "the third round's 1M stage", INCUMBENT_0_7)
+STAGES = (
+    THIRD_STAGE,
+    FOURTH_STAGE,
+    SIXTH_STAGE,
+    SEVENTH_STAGE,
+    EIGHTH_STAGE,
+    NINTH_STAGE,
+    TENTH_STAGE,
+    ELEVENTH_STAGE,
+    TWELFTH_STAGE,
+)
 
 
 def ablation_variants(sweep_file: Path) -> set[str]:

@@ -525,8 +525,9 @@ def test_every_figure_a_round_s_intro_quotes_is_read_from_the_runs(round_):
         (rounds.SEVENTH_STAGE, "## PPOKFAC's default, from the stages"),
         (rounds.EIGHTH_STAGE, "## PPOKFAC's default over 0.6.0's, from the stages"),
         (rounds.ELEVENTH_STAGE, "## PPOKFAC's default over 0.6.0's, from the stages"),
+        (rounds.TWELFTH_STAGE, "## PPOKFAC's default over 0.7.0's, from the stages"),
     ],
-    ids=["fourth", "sixth", "seventh", "eighth", "eleventh"],
+    ids=["fourth", "sixth", "seventh", "eighth", "eleventh", "twelfth"],
 )
 def test_a_round_s_1m_stage_follows_its_round_and_stays_out_of_the_second_stage(stage, next_heading, tmp_path):
     results = tmp_path / "runs"

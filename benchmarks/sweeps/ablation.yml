@@ -416,6 +416,24 @@ groups:
         n_critic_epochs: 5
         adaptive_lr_kwargs: {delta: 0.02}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02, dampening: 0.9}
+  # The twelfth round: GAE's lambda 0.97, the ACKTR code's, over 0.7.0's defaults (the ninth round's choice; docs/ablation.md,
+  # "The twelfth round"). Tested against the first 500k steps of the ninth round's 1M-step runs; the rule, fixed before the
+  # round's runs, in benchmarks/ablation_rounds.py.
+  screen_gae_lambda_0_7:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, Reacher-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 500000
+    variants:
+      adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+        gae_lambda: 0.97
   # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
   # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
   # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
