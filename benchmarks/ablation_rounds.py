@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from curves import Runs, at, critic_and_std, fmt, kl_quartiles, per_seed, std_share
+from curves import Runs, at, critic_and_std, fmt, kl_quartiles, measures, per_seed, std_share
 from judging import relative_change
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -611,6 +611,37 @@ ELEVENTH_ROUND = Round(
 # 0.7.0's defaults: the ninth round's choice, chosen at 1M steps by the rule between stages over 0.6.0's
 DEFAULTS_0_7 = NINTH_CHOICE
 
+
+def _hopper_late_gap(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Hopper at 1M steps, seeds 0-4 (the ninth round's stage and the second stage's PPOSGD): the mean AUC and return at
+    1M of 0.7.0's defaults against PPOSGD's, and the range over seeds of the median of the defaults' critic's explained
+    variance on each new batch over 500k-1M."""
+    read: dict[tuple[str, str], list[dict[str, float]]] = {}
+    spread = []
+    for algo, variant in (DEFAULTS_0_7, PPOSGD):
+        for seed in range(FINAL_SEEDS):
+            path = RESULTS / f"{algo}__Hopper-v5__{variant}__{FINAL_BUDGET // 1000}k__s{seed}.csv"
+            if not path.is_file():
+                return {key: "(no runs)" for key in ("hopper_auc", "hopper_end", "hopper_ev")}
+            with open(path) as file:
+                rows = list(csv.DictReader(file))
+            scored = [r for r in rows if r["mean_return"]]
+            curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
+            read.setdefault((algo, variant), []).append(measures(curve, FINAL_BUDGET))
+            if (algo, variant) == DEFAULTS_0_7:
+                late = [float(r["explained_variance"]) for r in rows if float(r["timesteps"]) > FINAL_BUDGET / 2]
+                spread.append(float(np.median(late)))
+
+    def mean(setting: tuple[str, str], measure: str) -> str:
+        return fmt(float(np.mean([m[measure] for m in read[setting]])))
+
+    return {
+        "hopper_auc": f"{mean(DEFAULTS_0_7, 'auc')} against PPOSGD's {mean(PPOSGD, 'auc')}",
+        "hopper_end": f"{mean(DEFAULTS_0_7, 'end')} against {mean(PPOSGD, 'end')}",
+        "hopper_ev": f"{min(spread):.2f}–{max(spread):.2f}",
+    }
+
+
 TWELFTH_ROUND = Round(
     "screen_gae_lambda_0_7",
     "twelfth",
@@ -619,9 +650,10 @@ TWELFTH_ROUND = Round(
     "GAE's λ 0.97 over 0.7.0's defaults",
     (
         "0.7.0's defaults (`adam_critic_5x512+delta_0.01+free_damping_0.2`) trail PPOSGD most on Hopper, and late: at 1M",
-        "steps × 5 seeds their AUC is 2003 against 2091 and their return at 1M 2185 against 2692 (\"The ninth round at 1M",
-        "steps × 5 seeds\"), where the critic's explained variance on each new batch is already 0.97–1.00. GAE's λ sets",
-        "how far the advantages look past the critic: the ACKTR code uses 0.97, PPOKFAC and PPOSGD SB3's 0.95. The change",
+        'steps × 5 seeds their AUC is {hopper_auc} and their return at 1M {hopper_end} ("The ninth round at 1M steps',
+        "× 5 seeds\"), while the medians over 500k–1M of their critic's explained variance on each new batch are",
+        "{hopper_ev} (one per seed). GAE's λ sets how far the advantages look past the critic: the ACKTR code uses 0.97,",
+        "PPOKFAC and PPOSGD use SB3's 0.95. The change",
         "(`benchmarks/sweeps/ablation.yml`, group `screen_gae_lambda_0_7`): `gae_lambda` 0.97 over 0.7.0's defaults,",
         "`adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97`.",
         "",
@@ -630,6 +662,7 @@ TWELFTH_ROUND = Round(
         "1M-step, 5-seed stage if its mean over the three environments of ΔAUC / |PPOSGD's AUC| is above 0; otherwise it",
         "does not. λ changes the advantages, not the work: no bound on `train()` is needed.",
     ),
+    facts=_hopper_late_gap,
 )
 ROUNDS = (
     THIRD_ROUND,

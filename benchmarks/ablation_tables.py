@@ -12,6 +12,7 @@ from ablation_rounds import (
     DEFAULTS,
     DEFAULTS_0_4,
     DEFAULTS_0_6,
+    DEFAULTS_0_7,
     ENVS,
     FINAL_CHECKPOINTS,
     FINAL_SEEDS,
@@ -35,6 +36,8 @@ def label(runs: Runs) -> str:
         return f"PPOKFAC 0.4.0 defaults ({runs.variant})"
     if (runs.algo, runs.variant) == DEFAULTS_0_6:
         return f"PPOKFAC 0.6.0 defaults ({runs.variant})"
+    if (runs.algo, runs.variant) == DEFAULTS_0_7:
+        return f"PPOKFAC 0.7.0 defaults ({runs.variant})"
     return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
 
 

@@ -860,3 +860,31 @@ def test_the_rule_between_stages_passes_over_a_candidate_that_cannot_be_a_defaul
     # nothing else fit to win: the defaults stay
     section = "\n".join(ablation.defaults_section(settings, stages[1:], 1_000_000))
     assert f"stays **`{rounds.DEFAULTS_0_4[1]}`**." in section
+
+
+def test_the_twelfth_round_quotes_hopper_s_gap_at_1m_and_the_critic_s_median_explained_variance(tmp_path, monkeypatch):
+    monkeypatch.setattr(rounds, "RESULTS", tmp_path)
+    steps = np.arange(2048, 1_000_001 + 2048, 2048)
+    for (algo, variant), level in ((rounds.DEFAULTS_0_7, 2000), (rounds.PPOSGD, 2500)):
+        for seed in range(5):
+            late = steps > 500_000
+            explained = np.where(late, 0.90 + 0.01 * seed, 0.1)
+            explained[np.argmax(late)] = -3.0  # one poor batch: the median does not see it
+            rows = "".join(f"{t},{level + seed},{e}\n" for t, e in zip(steps, explained))
+            path = tmp_path / f"{algo}__Hopper-v5__{variant}__1000k__s{seed}.csv"
+            path.write_text("timesteps,mean_return,explained_variance\n" + rows)
+    facts = rounds.TWELFTH_ROUND.facts({})
+    # constant curves: the AUC and the return at 1M are the level, 2000 + the mean seed 2
+    assert facts == {"hopper_auc": "2002 against PPOSGD's 2502", "hopper_end": "2002 against 2502", "hopper_ev": "0.90–0.94"}
+    (tmp_path / "pposgd__Hopper-v5__default__1000k__s4.csv").unlink()
+    assert set(rounds.TWELFTH_ROUND.facts({}).values()) == {"(no runs)"}
+
+
+def test_the_twelfth_round_changes_only_gae_lambda_over_the_runs_of_its_baseline():
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    stage, screen = groups[rounds.NINTH_STAGE.group], groups[rounds.TWELFTH_ROUND.group]
+    baseline = stage["variants"][rounds.TWELFTH_ROUND.baseline[1]]
+    (change,) = screen["variants"].values()
+    assert screen["base"] == stage["base"] and screen["algos"] == stage["algos"] == [rounds.TWELFTH_ROUND.baseline[0]]
+    assert {key: value for key, value in change.items() if baseline.get(key) != value} == {"gae_lambda": 0.97}
+    assert set(baseline) <= set(change)

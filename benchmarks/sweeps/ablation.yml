@@ -418,7 +418,7 @@ groups:
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.02, dampening: 0.9}
   # The twelfth round: GAE's lambda 0.97, the ACKTR code's, over 0.7.0's defaults (the ninth round's choice; docs/ablation.md,
   # "The twelfth round"). Tested against the first 500k steps of the ninth round's 1M-step runs; the rule, fixed before the
-  # round's runs, in benchmarks/ablation_rounds.py.
+  # round's runs, in benchmarks/ablation_rounds.py. Hopper first: the environment the change is for.
   screen_gae_lambda_0_7:
     algos: [ppokfac]
     base: {ppokfac: *report}
