@@ -155,6 +155,14 @@ def final_section(
         "alone's step, the seventh round's first change. ACKTR takes one step per batch, so under its exact block its",
         "std falls more slowly still than PPOKFAC's. ACKTR is judged at 1M steps, so its screen runs there.",
         "",
+        "`acktr_code` (group `screen_acktr_code`, seeds 0–2, evaluated): the ACKTR code's settings where sb3_kfac has",
+        "them: its critic fitted apart by 25 whole-batch K-FAC steps at 1e-3, δ 0.002, the policy's momentum in the",
+        "lr·(1 − m) convention (`dampening` 0.9), its weight decay in the damping, `log_std` stepped by the damping",
+        "alone, GAE λ 0.97, rewards not scaled, and the previous observation beside the observation (zero at a reset).",
+        "Not settings here: its critic's own inputs (the step index, the action's mean and std) and ELU units, its",
+        "Monte-Carlo value targets and its cold start. Whether ACKTR configured as the code that produced the",
+        "published figures reaches them.",
+        "",
     ]
     return lines + acktr_rows(settings, candidates, budget)
 

@@ -94,7 +94,15 @@ ACKTR_ADAM_CRITIC = AcktrRule(
     "the runs of the latter",
     "the critic fitted by Adam",
 )
-ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC)
+# the ACKTR code's settings, where sb3_kfac has them, against the Adam critic rule's choice
+ACKTR_CODE = AcktrRule(
+    ACKTR_ADAM_CRITIC,
+    "acktr_code",
+    "the ACKTR code's settings where sb3_kfac has them (`acktr_code`)",
+    "the runs of the latter",
+    "the ACKTR code's settings",
+)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC, ACKTR_CODE)
 
 
 # compared and hashed by identity: a round's train() ratios are a dict, and two rounds are never the same round

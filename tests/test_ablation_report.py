@@ -888,3 +888,23 @@ def test_the_twelfth_round_changes_only_gae_lambda_over_the_runs_of_its_baseline
     assert screen["base"] == stage["base"] and screen["algos"] == stage["algos"] == [rounds.TWELFTH_ROUND.baseline[0]]
     assert {key: value for key, value in change.items() if baseline.get(key) != value} == {"gae_lambda": 0.97}
     assert set(baseline) <= set(change)
+
+
+def test_acktr_s_code_settings_rule_comes_after_the_adam_critic_rule_and_keeps_its_choice_where_behind(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    step, adam, code = rounds.ACKTR_LOG_STD_STEP, rounds.ACKTR_ADAM_CRITIC, rounds.ACKTR_CODE
+    # the exact block stays, Adam's critic wins over it, the code's settings are above the exact block but behind Adam's
+    levels = {step.incumbent: 1000, step.challenger: 900, adam.challenger: 1100, code.challenger: 1050}
+    for variant, level in levels.items():
+        for env in rounds.PUBLISHED_ACKTR:
+            for seed in range(3):
+                write_run(results, "acktr", variant, env, seed, 1_000_000, level + seed)
+    settings = ablation.load(results, 1_000_000)
+    text = "\n".join(tables.acktr_rule(settings, 1_000_000, code))
+    assert text.startswith(f"Between ACKTR's setting by the rule above (`{adam.challenger}`) and the ACKTR code's settings")
+    assert "the ACKTR code's settings is ahead on\n0 of 3 (none)" in text
+    assert tables.acktr_choice(settings, 1_000_000, code) == adam.challenger
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    assert set(groups["screen_acktr_code"]["variants"]) == {code.challenger}
+    assert groups["screen_acktr_code"]["eval_freq"] == groups["final_acktr_evaluated"]["eval_freq"]

@@ -532,6 +532,33 @@ groups:
         critic_learning_rate: 0.003
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+  # ACKTR with the ACKTR code's settings (openai/baselines old_acktr_cont), where sb3_kfac has them: its critic fitted
+  # apart by 25 whole-batch K-FAC steps at 1e-3 (its value-function optimizer's other settings are the critic's defaults),
+  # delta 0.002, the policy's momentum in the lr*(1-m) convention, its weight decay in the damping, log_std by the damping
+  # alone, GAE lambda 0.97, rewards not scaled, the previous observation beside the observation (zero at a reset).
+  # Not settings here: its critic's own inputs (the step index, the action's mean and std) and ELU units, its Monte-Carlo
+  # value targets, its cold start (docs/ablation.md, "ACKTR against the published ACKTR"). Evaluated as
+  # final_acktr_evaluated, so that the TD3 paper's own measure stands beside the published figures. The rule, written
+  # down before these runs: ACKTR's default becomes this setting if its mean AUC over 1M steps is higher than that of the
+  # setting the rules above take on more of the three environments.
+  screen_acktr_code:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [InvertedDoublePendulum-v5, Hopper-v5, Reacher-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    eval_freq: 10000
+    variants:
+      acktr_code:
+        critic_fit: kfac
+        n_critic_epochs: 25
+        critic_learning_rate: 0.001
+        adaptive_lr_kwargs: {delta: 0.002}
+        kfac_kwargs: {free_curvature: damping, dampening: 0.9, weight_decay_mode: damping}
+        gae_lambda: 0.97
+        normalize: "{'norm_obs': True, 'norm_reward': False}"
+        env_wrapper:
+          - gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
   # the published ACKTR"). ACKTR's rules stay on seeds 0-2. To run after ACKTR's rules decide: its variant then becomes
