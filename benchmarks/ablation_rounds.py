@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from curves import Runs, at, critic_and_std, fmt, kl_quartiles, measures, per_seed, std_share
+from curves import Runs, at, critic_and_std, fmt, kl_quartiles, measures, per_seed, return_curve, std_share
 from judging import relative_change
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -405,8 +405,9 @@ def _reacher_window(path: Path) -> tuple[float, float] | None:
         return None
     with open(path) as file:
         rows = [r for r in csv.DictReader(file) if 200_000 < int(r["timesteps"]) <= 400_000 and r["mean_return"]]
-    returns = [float(r["mean_return"]) for r in rows if int(r["timesteps"]) > 300_000]
-    if not returns:
+    timesteps, mean_returns = return_curve(rows)
+    returns = mean_returns[timesteps > 300_000]
+    if not returns.size:
         return None
     explained = [float(r["explained_variance"]) for r in rows if r.get("explained_variance") not in (None, "", "nan")]
     return float(np.mean(returns)), float(np.median(explained)) if explained else math.nan
@@ -633,9 +634,7 @@ def _hopper_late_gap(settings: dict[tuple[str, str, str], Runs]) -> dict[str, st
                 return {key: "(no runs)" for key in ("hopper_auc", "hopper_end", "hopper_ev")}
             with open(path) as file:
                 rows = list(csv.DictReader(file))
-            scored = [r for r in rows if r["mean_return"]]
-            curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
-            read.setdefault((algo, variant), []).append(measures(curve, FINAL_BUDGET))
+            read.setdefault((algo, variant), []).append(measures(return_curve(rows), FINAL_BUDGET))
             if (algo, variant) == DEFAULTS_0_7:
                 late = [float(r["explained_variance"]) for r in rows if float(r["timesteps"]) > FINAL_BUDGET / 2]
                 spread.append(float(np.median(late)))

@@ -32,12 +32,9 @@ def label(runs: Runs) -> str:
         return "PPOKFAC 0.2.0 defaults"
     if (runs.algo, runs.variant) == PPOSGD:
         return "PPOSGD"
-    if (runs.algo, runs.variant) == DEFAULTS_0_4:
-        return f"PPOKFAC 0.4.0 defaults ({runs.variant})"
-    if (runs.algo, runs.variant) == DEFAULTS_0_6:
-        return f"PPOKFAC 0.6.0 defaults ({runs.variant})"
-    if (runs.algo, runs.variant) == DEFAULTS_0_7:
-        return f"PPOKFAC 0.7.0 defaults ({runs.variant})"
+    released = {DEFAULTS_0_4: "0.4.0", DEFAULTS_0_6: "0.6.0", DEFAULTS_0_7: "0.7.0"}
+    if (runs.algo, runs.variant) in released:
+        return f"PPOKFAC {released[runs.algo, runs.variant]} defaults ({runs.variant})"
     return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"
 
 

@@ -56,6 +56,13 @@ class Runs:
         )
 
 
+def return_curve(rows: list[dict[str, str]]) -> tuple[np.ndarray, np.ndarray]:
+    """The (timesteps, mean training return) curve of a run's CSV rows; rows logged before any episode ended are left
+    out."""
+    scored = [r for r in rows if r["mean_return"]]
+    return np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored])
+
+
 def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
     """Every finished 1-process run at least ``budget`` steps long, one per seed: the run of exactly that length where a
     seed has one, else its shortest longer run (read up to ``budget``)."""
@@ -68,8 +75,7 @@ def load(results: Path, budget: int) -> dict[tuple[str, str, str], Runs]:
             continue
         with open(summary_path.with_suffix(".csv")) as file:
             rows = list(csv.DictReader(file))
-        scored = [r for r in rows if r["mean_return"]]
-        curve = (np.array([float(r["timesteps"]) for r in scored]), np.array([float(r["mean_return"]) for r in scored]))
+        curve = return_curve(rows)
         timed = [r for r in rows if r.get("train_time")]
         times = (np.array([float(r["timesteps"]) for r in timed]), np.array([float(r["train_time"]) for r in timed]))
         measured = [r for r in rows if r.get("kl")]
