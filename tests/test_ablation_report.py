@@ -908,3 +908,17 @@ def test_acktr_s_code_settings_rule_comes_after_the_adam_critic_rule_and_keeps_i
     groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
     assert set(groups["screen_acktr_code"]["variants"]) == {code.challenger}
     assert groups["screen_acktr_code"]["eval_freq"] == groups["final_acktr_evaluated"]["eval_freq"]
+
+
+# a stage's group is written once its round sends a variant on to it
+_SWEPT_STAGES = [s for s in rounds.STAGES if s.group in yaml.safe_load(rounds.SWEEP.read_text())["groups"]]
+
+
+@pytest.mark.parametrize("stage", _SWEPT_STAGES, ids=lambda s: s.group)
+def test_a_stage_runs_its_round_s_variant_as_screened_at_1m_steps_and_5_seeds(stage):
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    final, screen = groups[stage.group], groups[stage.after.group]
+    assert int(final["n_timesteps"]) == rounds.FINAL_BUDGET and final["seeds"] == list(range(rounds.FINAL_SEEDS))
+    assert sorted(final["envs"]) == sorted(rounds.ENVS) and final["base"] == screen["base"]
+    for variant, settings in final["variants"].items():
+        assert screen["variants"][variant] == settings

@@ -434,6 +434,25 @@ groups:
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
         gae_lambda: 0.97
+  # The twelfth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The twelfth round's outcome"), against PPOSGD
+  # (the second stage's runs) and 0.7.0's defaults (the ninth round's stage). The rule, fixed before the round's runs,
+  # as the third round's 1M stage; where several stages over 0.7.0 win, the rule between them decides. Hopper first:
+  # the environment the round was for.
+  final_gae_lambda_0_7:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, HalfCheetah-v5, Reacher-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
+        gae_lambda: 0.97
   # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
   # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
   # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
