@@ -8,7 +8,7 @@ TIMESTEPS=${TIMESTEPS:-1000000}
 TRIALS=${TRIALS:-50}
 SEEDS=${SEEDS:-"0 1"}
 
-# PPOKFAC on Hopper-v5 with the report's settings: progress bar, TensorBoard logs in runs/, the model in logs/
+# PPOKFAC on Hopper-v5 with the packaged entry (the package's defaults): progress bar, TensorBoard logs in runs/, the model in logs/
 sb3-kfac train --algo ppokfac --env Hopper-v5 -n "$TIMESTEPS" --seed 0 --progress -tb runs/
 # replay the last run (drop --no-render on a machine with a display)
 sb3-kfac enjoy --algo ppokfac --env Hopper-v5 -f logs/ --no-render -n 1000

@@ -7,10 +7,11 @@ policy's KL, so it can be fitted on its own (``critic_fit``):
   sharing its steps, its learning rate and its trust region (sb3_kfac 0.2.0);
 * ``"kfac"``: a second K-FAC optimizer over the critic's parameters alone, with the Gauss-Newton matrix of the
   values (recorded ×4, as the ACKTR code samples it: :func:`~sb3_kfac.common.fisher.critic_fisher_losses`),
-  fitting the value targets in whole-batch steps (the ACKTR code's critic: 25 steps per batch, damping 0.1,
-  stat decay 0.95, KL clip 0.3, the lr·(1−m) momentum convention), after the actor's update (also after PPO's
-  ``target_kl`` early stop: the critic is not the policy);
-* ``"adam"``: Adam on minibatches, as SB3's PPO and sb3-contrib's TRPO fit their critics (10 epochs of 64).
+  fitting the value targets in whole-batch steps (the ACKTR code's critic, damping 0.1, stat decay 0.95, KL clip
+  0.3, the lr·(1−m) momentum convention, but 5 steps per batch by default where it takes 25), after the actor's
+  update (also after PPO's ``target_kl`` early stop: the critic is not the policy);
+* ``"adam"``: Adam on minibatches, as SB3's PPO and sb3-contrib's TRPO fit their critics, by default in 5 epochs of
+  512 at 3e-3 (theirs: 10 epochs of 64 at 3e-4).
 
 The critic's parameters are those that only the value path reaches, found by differentiating both heads
 of the policy once, so any :class:`~stable_baselines3.common.policies.ActorCriticPolicy` works as long as
