@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -14,6 +15,7 @@ from torch import nn
 
 from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer, report_settings
 from sb3_kfac.common.critic import fit_critic
+from sb3_kfac.common.kfac_update import kfac_step
 from tests.oracles import damped_kron_solve, homogeneous, kfac_factors, trust_scale
 from tests.test_save_load import assert_same_tensors
 
@@ -32,8 +34,10 @@ def layer_matrix(layer: nn.Linear) -> torch.Tensor:
     return torch.cat([layer.weight, layer.bias[:, None]], dim=1)
 
 
-def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
-    damping, weight_decay, lr, kl_clip = 0.1, 3e-4, 0.5, 1e-3
+@pytest.mark.parametrize("weight_decay_mode", ["gradient", "damping"])
+def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone(weight_decay_mode):
+    # weight decay of the damping's order, so that either mode's terms (wd·θ in the gradient, wd in the damping) show
+    damping, weight_decay, lr, kl_clip = 0.1, 0.05, 0.5, 1e-3
     model = PPOKFAC(
         "MlpPolicy",
         "Pendulum-v1",
@@ -42,13 +46,18 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
         policy_kwargs=SMALL,
         critic_fit="kfac",
         critic_learning_rate=lr,
-        critic_kfac_kwargs=dict(momentum=0.0, damping=damping, weight_decay=weight_decay, kl_clip=kl_clip),
+        critic_kfac_kwargs=dict(
+            momentum=0.0, damping=damping, weight_decay=weight_decay, weight_decay_mode=weight_decay_mode, kl_clip=kl_clip
+        ),
     )
     collected(model)
     policy, critic_opt = model.policy, model.critic_optimizer
+    # one actor step first, so that the actor's optimizer has momentum, factors and a step count to keep
+    whole = next(model.rollout_buffer.get(None))
+    kfac_step(policy, policy.optimizer, whole, model._clipped_surrogate(0.2), 0.0)
+    assert policy.optimizer.steps == 1 and policy.optimizer.state
     actor_before = {name: p.detach().clone() for name, p in policy.named_parameters() if "value" not in name}
     actor_state = copy.deepcopy(policy.optimizer.state_dict())
-    whole = next(model.rollout_buffer.get(None))
     hidden_layer, out_layer = policy.mlp_extractor.value_net[0], policy.value_net
 
     # oracle in float64: the critic's forward written out, ε drawn as fit_critic draws it, factors from explicit rows
@@ -67,7 +76,8 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
     w1_, w2_ = w1.clone().requires_grad_(), w2.clone().requires_grad_()
     v = (homogeneous(torch.tanh(homogeneous(obs) @ w1_.T)) @ w2_.T).flatten()
     mse_grads = torch.autograd.grad(((returns - v) ** 2).mean(), [w1_, w2_])
-    grads = [g + weight_decay * w for g, w in zip(mse_grads, [w1, w2])]  # weight_decay_mode="gradient": wd·θ too
+    decay = weight_decay if weight_decay_mode == "gradient" else 0.0  # wd·θ in the gradient, or only in the damping
+    grads = [g + decay * w for g, w in zip(mse_grads, [w1, w2])]
     directions = [damped_kron_solve(a, g, grad, damping + weight_decay) for (a, g), grad in zip(factors, grads)]
     nu = trust_scale(directions, grads, lr, kl_clip)
     assert nu < 1.0, "the test must exercise the critic's trust region"
@@ -88,6 +98,55 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone():
         if name in actor_before:
             torch.testing.assert_close(param.detach(), actor_before[name], rtol=0, atol=0)
     assert_same_tensors(policy.optimizer.state_dict(), actor_state)
+
+
+def test_adam_critic_fit_is_torch_s_adam_on_shuffled_minibatches_with_a_clipped_gradient():
+    lr, epochs, batch_size = 3e-3, 2, 16
+    model = PPOKFAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=64,
+        seed=0,
+        policy_kwargs=SMALL,
+        critic_fit="adam",
+        critic_learning_rate=lr,
+        n_critic_epochs=epochs,
+        critic_batch_size=batch_size,
+    )
+    collected(model)
+    policy, buffer = model.policy, model.rollout_buffer
+    whole = next(buffer.get(None))  # flattens the buffer's arrays in their rollout order
+    actor_before = {name: p.detach().clone() for name, p in policy.named_parameters() if "value" not in name}
+
+    # the oracle: the value path copied, torch's Adam (eps 1e-5, as SB3's PPO), SB3's 0.5 clip, minibatches drawn as
+    # SB3's RolloutBuffer.get draws them (one permutation per epoch)
+    hidden, head = copy.deepcopy(policy.mlp_extractor.value_net), copy.deepcopy(policy.value_net)
+    params = [*hidden.parameters(), *head.parameters()]
+    adam = torch.optim.Adam(params, lr=lr, eps=1e-5)
+    observations = torch.as_tensor(buffer.observations).reshape(len(whole.returns), -1)
+    returns = torch.as_tensor(buffer.returns).flatten()
+    np.random.seed(11)
+    norms = []
+    for _ in range(epochs):
+        order = np.random.permutation(len(returns))
+        for start in range(0, len(returns), batch_size):
+            rows = torch.as_tensor(order[start : start + batch_size])
+            loss = ((returns[rows] - head(hidden(observations[rows])).flatten()) ** 2).mean()
+            adam.zero_grad()
+            loss.backward()
+            norms.append(float(torch.nn.utils.clip_grad_norm_(params, 0.5)))
+            adam.step()
+    assert max(norms) > 0.5, "the test must exercise the gradient clip"
+
+    np.random.seed(11)
+    fit = fit_critic(policy, model.critic_optimizer, buffer, whole, epochs, batch_size, model.value_loss)
+    assert (fit.steps, fit.skipped_steps) == (epochs * len(returns) // batch_size, 0)
+    fitted = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
+    for got, want in zip(fitted, params):
+        torch.testing.assert_close(got.detach(), want.detach(), rtol=1e-5, atol=1e-6)
+    for name, param in policy.named_parameters():
+        if name in actor_before:
+            torch.testing.assert_close(param.detach(), actor_before[name], rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
