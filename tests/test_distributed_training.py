@@ -191,13 +191,12 @@ def _fault_worker(rank: int, store: str, out: str, fault: str) -> None:
 
         model.learn(10 * N_STEPS, callback=inject)
         return
-    began = time.monotonic()
     try:
         model.learn(10 * N_STEPS)
         model.save(Path(out).with_suffix(".zip"))
         torch.save({"error": None}, out)
     except Exception as error:  # what a rank left alone sees: gloo's error, after at most the group's timeout
-        torch.save({"error": f"{type(error).__name__}: {error}", "seconds": time.monotonic() - began}, out)
+        torch.save({"error": f"{type(error).__name__}: {error}"}, out)
     os._exit(0)  # a group whose peer is gone cannot be torn down cleanly
 
 
@@ -294,7 +293,8 @@ def test_ranks_stay_identical_and_merge_vec_normalize_as_one_process(algo, tmp_p
 def test_a_rank_that_dies_or_hangs_stops_the_others_with_an_error_and_no_saved_model(fault, tmp_path):
     (rank0,) = _run_two(tmp_path, _fault_worker, fault, check=False)
     assert rank0["error"] is not None and "RuntimeError" in rank0["error"], rank0
-    assert rank0["seconds"] < FAULT_TIMEOUT_S + 30  # within the group's timeout, not forever
+    if fault == "hangs":  # stopped by the group's own timeout (gloo names it), not by the test's deadline
+        assert f"Timed out waiting {int(FAULT_TIMEOUT_S * 1000)}ms" in rank0["error"], rank0
     assert not (tmp_path / "rank0.zip").exists()
 
 
