@@ -71,6 +71,11 @@ ALGORITHMS = {
     "ppokfac": lambda env, **kw: PPOKFAC("MlpPolicy", env, n_steps=N_STEPS, **kw),
     "acktr": lambda env, **kw: ACKTR("MlpPolicy", env, n_steps=N_STEPS, normalize_advantage=True, **kw),
     "pposgd": lambda env, **kw: PPOSGD("MlpPolicy", env, n_steps=N_STEPS, batch_size=64, n_epochs=2, **kw),
+    # each rank's rollout one minibatch, and the union one minibatch of the one process: the same steps on both sides
+    # (without advantage normalization, which each rank does on its own minibatch, as SB3 does on each minibatch)
+    "pposgd_whole": lambda env, **kw: PPOSGD(
+        "MlpPolicy", env, n_steps=N_STEPS, batch_size=N_STEPS * env.num_envs, n_epochs=2, normalize_advantage=False, **kw
+    ),
     "ppokfac_joint": lambda env, **kw: PPOKFAC("MlpPolicy", env, n_steps=N_STEPS, critic_fit="joint", **kw),
     "ppokfac_kfac_critic": lambda env, **kw: PPOKFAC("MlpPolicy", env, n_steps=N_STEPS, critic_fit="kfac", **kw),
 }
@@ -85,6 +90,14 @@ def _factors(optimizer: Any) -> dict[str, torch.Tensor]:
         for side, factor in (("A", a), ("G", g))
         if factor is not None and factor.value is not None
     }
+
+
+def _record_gradients(optimizer: torch.optim.Optimizer) -> list[list[torch.Tensor]]:
+    """Every step's gradients as ``step()`` receives them (after averaging and clipping)."""
+    steps: list[list[torch.Tensor]] = []
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    optimizer.register_step_pre_hook(lambda *_: steps.append([p.grad.clone() for p in params if p.grad is not None]))
+    return steps
 
 
 def _init(rank: int, store: str, timeout_s: float = 60.0) -> None:
@@ -102,6 +115,7 @@ def _update_worker(rank: int, store: str, out: str, algo: str) -> None:
         model = ALGORITHMS[algo](make_vec_env("Pendulum-v1", n_envs=1), seed=0, distributed=Distributed())
         initial = {k: v.clone() for k, v in model.policy.state_dict().items()}
         lr0 = model.policy.optimizer.param_groups[0]["lr"]
+        gradients = _record_gradients(model.policy.optimizer)
         rollout: dict[str, np.ndarray] = {}
         train = model.train
 
@@ -121,11 +135,13 @@ def _update_worker(rank: int, store: str, out: str, algo: str) -> None:
             "factors": _factors(model.policy.optimizer),
             "critic_factors": _factors(getattr(model, "critic_optimizer", None)),
             "rollouts_differ": not np.array_equal(gathered[0]["observations"], gathered[1]["observations"]),
+            "gradients": gradients,
         }
         if rank == 0:
             # one process, two environments: environment r holds rank r's rollout
             reference = ALGORITHMS[algo](make_vec_env("Pendulum-v1", n_envs=2), seed=0)
             reference.policy.load_state_dict(initial)
+            reference_gradients = _record_gradients(reference.policy.optimizer)
             buffer = reference.rollout_buffer
             for name in BUFFER_FIELDS:
                 setattr(buffer, name, np.concatenate([gathered[0][name], gathered[1][name]], axis=1))
@@ -139,6 +155,7 @@ def _update_worker(rank: int, store: str, out: str, algo: str) -> None:
                 "factors": _factors(reference.policy.optimizer),
                 "critic_factors": _factors(getattr(reference, "critic_optimizer", None)),
                 "lr0": lr0,
+                "gradients": reference_gradients,
             }
         torch.save(result, out)
     finally:
@@ -262,6 +279,26 @@ def test_two_ranks_take_the_update_of_one_process_on_the_union_of_their_samples(
     assert ranks[0]["lr"] == pytest.approx(KLAdaptiveLR(delta=delta).adapted(reference["lr0"], reference["kl"]))
     if algo in ("ppokfac_kfac_critic", "acktr"):
         assert ranks[0]["critic_factors"]  # the critic's own K-FAC averaged its statistics too
+
+
+def test_pposgd_s_ranks_step_on_the_averaged_then_clipped_gradient_of_the_union_minibatch(tmp_path):
+    ranks = _run_two(tmp_path, _update_worker, "pposgd_whole")
+    assert ranks[0]["rollouts_differ"]
+    reference = ranks[0]["reference"]
+    assert len(ranks[0]["gradients"]) == len(reference["gradients"]) == 2  # two epochs of one minibatch
+    # Adam's step is blind to the gradient's scale: the gradients themselves are compared. Summed instead of averaged,
+    # or clipped per rank before averaging, they would differ by far more than float32 sums in another order
+    for step, (got, want) in enumerate(zip(ranks[0]["gradients"], reference["gradients"])):
+        assert len(got) == len(want)
+        for a, b, c in zip(got, ranks[1]["gradients"][step], want):
+            assert torch.equal(a, b)
+            assert _relative_difference(a, c) < 1e-4, step
+    assert sum(float(g.pow(2).sum()) for g in reference["gradients"][0]) ** 0.5 == pytest.approx(0.5, rel=1e-5), (
+        "the test must exercise the gradient clip"
+    )
+    for name, value in reference["params"].items():
+        initial = ranks[0]["initial"][name]
+        assert _relative_difference(ranks[0]["params"][name] - initial, value - initial) < 1e-3, name
 
 
 @pytest.mark.parametrize("algo", ["ppokfac", "pposgd"])
