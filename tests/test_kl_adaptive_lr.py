@@ -185,3 +185,47 @@ def test_no_step_no_adaptation():
     model.learn(2 * 64, callback=Poison())
     assert model.kl_after_update is None
     assert model.policy.optimizer.param_groups[0]["lr"] == 0.03
+
+
+class HandKL(BaseCallback):
+    """Each update's KL(old ‖ new) by hand: a diagonal Gaussian's summed over the action's dimensions, or a
+    categorical's from its logits."""
+
+    def __init__(self):
+        super().__init__()
+        self.before = None
+        self.kls: list[tuple[float, float]] = []  # (by hand, as the algorithm measured it)
+
+    def _distribution(self, policy, obs):
+        with torch.no_grad():
+            out = policy.action_net(policy.mlp_extractor.forward_actor(obs))
+            if not hasattr(policy, "log_std"):
+                return torch.distributions.Categorical(logits=out)
+            return torch.distributions.Normal(out, policy.log_std.exp().expand_as(out))
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        buffer = self.model.rollout_buffer
+        obs = torch.as_tensor(buffer.observations.reshape(buffer.buffer_size * buffer.n_envs, -1)).float()
+        self.before = (copy.deepcopy(self.model.policy), obs)
+
+    def _on_rollout_start(self) -> None:
+        if self.before is None:
+            return
+        old_policy, obs = self.before
+        old, new = self._distribution(old_policy, obs), self._distribution(self.model.policy, obs)
+        kl = torch.distributions.kl_divergence(old, new)
+        kl = kl.sum(-1) if kl.dim() > 1 else kl
+        self.kls.append((kl.mean().item(), self.model.kl_after_update))
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize("env_id", ["Reacher-v5", "CartPole-v1"])
+def test_the_measured_kl_sums_a_gaussian_s_action_dimensions_and_covers_a_categorical(algo, env_id):
+    check = HandKL()
+    algo("MlpPolicy", env_id, n_steps=128, seed=1).learn(4 * 128, callback=check)
+    assert len(check.kls) == 3 and all(kl > 0 for kl, _ in check.kls)
+    for by_hand, measured in check.kls:
+        assert measured == pytest.approx(by_hand, rel=1e-4, abs=1e-9)
