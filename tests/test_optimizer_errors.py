@@ -7,6 +7,7 @@ import torch
 from torch import nn
 
 from sb3_kfac import KFACOptimizer
+from tests.oracles import damped_kron_solve, trust_scale
 
 
 @pytest.mark.parametrize(
@@ -148,18 +149,34 @@ def step_with_failing_eigh(monkeypatch, model, opt, x) -> list[torch.Tensor]:
 )
 def test_failed_eigendecomposition_keeps_the_last_good_one(monkeypatch):
     model, opt, x = recorded()
+    decomposed = [(a.value.double(), g.value.double()) for a, g in opt.factors.values()]  # what the first step decomposes
     opt.zero_grad()
     model(x).sum().backward()
     opt.step()
-    bases = {name: g.eigvecs.clone() for name, (_, g) in opt.factors.items()}
+    kept = {name: [t.clone() for t in (a.eigvecs, a.eigvals, g.eigvecs, g.eigvals)] for name, (a, g) in opt.factors.items()}
     with opt.record_curvature():
         model(torch.randn(16, 3)).pow(2).sum(1).mean().backward()
+    layers = [model[0], model[2]]
+    buffers = [
+        torch.cat([opt.state[m.weight]["momentum_buffer"], opt.state[m.bias]["momentum_buffer"][:, None]], 1) for m in layers
+    ]
 
     before = step_with_failing_eigh(monkeypatch, model, opt, x)
-    assert opt.eigh_failures == 4 and opt.steps == 2  # A and G of both layers; the step used the old bases
-    assert any(not torch.equal(p.detach(), q) for p, q in zip(model.parameters(), before))
-    for name, (_, g) in opt.factors.items():
-        assert torch.equal(g.eigvecs, bases[name])
+    assert opt.eigh_failures == 4 and opt.steps == 2  # A and G of both layers
+    for name, (a, g) in opt.factors.items():
+        for old, now in zip(kept[name], (a.eigvecs, a.eigvals, g.eigvecs, g.eigvals)):
+            assert torch.equal(old, now)
+    # the step is the one of the factors last decomposed: a dense solve with them, trust region and momentum as usual
+    group = opt.param_groups[0]
+    lr, momentum, damping, kl_clip = group["lr"], group["momentum"], group["damping"], group["kl_clip"]
+    grads = [torch.cat([m.weight.grad, m.bias.grad[:, None]], 1).double() for m in layers]
+    directions = [damped_kron_solve(a, g, grad, damping) for (a, g), grad in zip(decomposed, grads)]
+    nu = trust_scale(directions, grads, lr, kl_clip)
+    starts = [torch.cat([before[2 * i], before[2 * i + 1][:, None]], 1).double() for i in range(2)]
+    for layer, start, buffer, direction in zip(layers, starts, buffers, directions):
+        expected = start - lr * (momentum * buffer.double() + nu * direction)
+        got = torch.cat([layer.weight, layer.bias[:, None]], 1).detach().double()
+        torch.testing.assert_close(got, expected, rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.fault(
