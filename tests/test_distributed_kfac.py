@@ -167,12 +167,22 @@ def test_two_processes_step_as_one_process_on_all_their_samples(mode, tmp_path):
         assert sum(counts) == single[0] and 0 < counts[0] < single[0]
 
 
+@pytest.mark.fault(
+    family="distributed",
+    fault="processes whose K-FAC optimizers differ (other blocks, or another step count)",
+    outcome="every process stops with an error saying so, before any statistics are exchanged",
+)
 def test_processes_whose_optimizers_differ_stop_with_an_error_before_exchanging_statistics(tmp_path):
     ranks = _run_two(tmp_path, "mismatch")
     for rank in ranks:
         assert "the processes' optimizers differ (their blocks, or their number of steps)" in rank["error"]
 
 
+@pytest.mark.fault(
+    family="distributed",
+    fault="one process's batch is NaN",
+    outcome="every process rejects the averaged statistics and skips the step alike: the ranks stay identical and finite",
+)
 def test_a_process_s_non_finite_batch_is_rejected_by_every_process_alike(tmp_path):
     """Rank 1's second batch is NaN: the averaged statistics and gradient are NaN on both processes, so both
     reject the statistics and skip the step, and they stay identical (no process goes on alone)."""

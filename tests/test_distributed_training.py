@@ -327,6 +327,11 @@ def test_ranks_stay_identical_and_merge_vec_normalize_as_one_process(algo, tmp_p
 
 
 @pytest.mark.parametrize("fault", ["dies", "hangs"])
+@pytest.mark.fault(
+    family="distributed",
+    fault="a rank that dies (or hangs) during training",
+    outcome="the other ranks stop with gloo's error (a hung peer: once the process group's timeout passes); no model is saved",
+)
 def test_a_rank_that_dies_or_hangs_stops_the_others_with_an_error_and_no_saved_model(fault, tmp_path):
     (rank0,) = _run_two(tmp_path, _fault_worker, fault, check=False)
     assert rank0["error"] is not None and "RuntimeError" in rank0["error"], rank0
@@ -335,12 +340,22 @@ def test_a_rank_that_dies_or_hangs_stops_the_others_with_an_error_and_no_saved_m
     assert not (tmp_path / "rank0.zip").exists()
 
 
+@pytest.mark.fault(
+    family="distributed",
+    fault="PPOSGD's `target_kl` with data-parallel training (each rank would stop at its own minibatch)",
+    outcome="`ValueError` naming it and the allowed value, on every rank",
+)
 def test_pposgd_rejects_target_kl_in_distributed_training(tmp_path):
     for rank in _run_two(tmp_path, _errors_worker, "pposgd"):
         assert "PPOSGD: invalid target_kl=0.01 with distributed training; allowed: None" in rank["error"]
 
 
 @pytest.mark.parametrize("cls", [PPOKFAC, ACKTR, PPOSGD])
+@pytest.mark.fault(
+    family="distributed",
+    fault="`distributed=True` in a process not started by torchrun, with no process group",
+    outcome="`RuntimeError` saying to start the script with torchrun or to initialize a process group",
+)
 def test_distributed_without_torchrun_or_a_process_group_is_a_clear_error(cls, monkeypatch):
     for name in ("RANK", "WORLD_SIZE", "LOCAL_RANK", "MASTER_ADDR", "MASTER_PORT"):
         monkeypatch.delenv(name, raising=False)
