@@ -17,9 +17,11 @@ ENT_COEF = 0.01
 VF_COEF = 0.5
 
 
-def _captured_steps(model: Any, monkeypatch: pytest.MonkeyPatch, timesteps: int) -> list[dict[str, Any]]:
+def _captured_steps(
+    model: Any, monkeypatch: pytest.MonkeyPatch, timesteps: int, every_step_steps: bool = True
+) -> list[dict[str, Any]]:
     """Train ``model`` and return, for every K-FAC step, its batch, the parameters before it and the gradient that
-    ``step()`` received."""
+    ``step()`` received (``every_step_steps=False``: a step may be stopped before ``step()``, and has no gradient)."""
     steps: list[dict[str, Any]] = []
     step = kfac_update.kfac_step
 
@@ -33,7 +35,7 @@ def _captured_steps(model: Any, monkeypatch: pytest.MonkeyPatch, timesteps: int)
     monkeypatch.setattr(kfac_update, "kfac_step", recording)
     model.policy.optimizer.register_step_pre_hook(gradient)
     model.learn(timesteps)
-    assert steps and all("grads" in s for s in steps)
+    assert steps and (all("grads" in s for s in steps) or not every_step_steps)
     return steps
 
 
@@ -107,3 +109,18 @@ def test_acktr_steps_on_the_gradient_of_a2c_s_loss_with_entropy(env_id, monkeypa
         advantages = _normalized(batch.advantages)
         loss = -(advantages * log_prob).mean() - ENT_COEF * entropy.mean() + VF_COEF * F.mse_loss(batch.returns, values)
         _assert_gradient(policy, loss, s["grads"])
+
+
+@pytest.mark.parametrize("target_kl", [None, 1e-6])
+def test_the_logged_approx_kl_is_the_last_epoch_s_with_the_step_that_stopped_it_as_sb3_logs_it(target_kl, monkeypatch):
+    # whole-batch epochs: the first step's ratio is 1 (approx_kl 0); a tiny target_kl stops the update at the second
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=256, n_epochs=3, target_kl=target_kl, seed=0)
+    steps = _captured_steps(model, monkeypatch, 256, every_step_steps=False)
+    assert len(steps) == (2 if target_kl else 3)
+    by_hand = []
+    for s in steps:
+        _, _, log_prob, _ = _evaluated(model, s["before"], s["batch"])
+        log_ratio = (log_prob - s["batch"].old_log_prob).detach()
+        by_hand.append(torch.mean(torch.exp(log_ratio) - 1 - log_ratio).item())
+    assert by_hand[0] == pytest.approx(0.0, abs=1e-7) and by_hand[-1] > 1e-6
+    assert model.logger.name_to_value["train/approx_kl"] == pytest.approx(by_hand[-1], rel=1e-4)

@@ -109,9 +109,14 @@ ALGORITHM_CRITIC_FITS = ("auto", *CRITIC_FITS)
 # unchanged (a NaN reward that poisoned the normalization, an eigendecomposition that always fails)
 MAX_SKIPPED_UPDATES = 10
 
-# the training loss of one batch: (batch, distribution, values) -> (loss, metrics to log), or None to stop
-# the update before this step (PPO's ``target_kl`` early stopping)
-TrainingLoss = Callable[[Any, Distribution, Tensor], "tuple[Tensor, dict[str, float]] | None"]
+# the training loss of one batch: (batch, distribution, values) -> (loss, metrics to log); a loss of None stops the
+# update before this step (PPO's ``target_kl`` early stopping), whose metrics are still logged (its approx_kl, as SB3's)
+TrainingLoss = Callable[[Any, Distribution, Tensor], "tuple[Tensor | None, dict[str, float]]"]
+
+# metrics logged as SB3's PPO logs them: approx_kl the mean over the last epoch (the one that stopped, with its
+# stopping step), loss the last step's; the others the mean over every step of the update
+LAST_EPOCH_METRICS = frozenset({"approx_kl"})
+LAST_STEP_METRICS = frozenset({"loss"})
 
 
 def kfac_step(
@@ -122,7 +127,7 @@ def kfac_step(
     vf_fisher_coef: float,
     max_grad_norm: float | None = None,
     distributed: Distributed | None = None,
-) -> dict[str, float] | None:
+) -> tuple[dict[str, float], bool]:
     """Record the true Fisher on ``batch``, then take one K-FAC step on the training loss's gradient.
 
     :param policy: the actor-critic policy (its optimizer is ``optimizer``)
@@ -133,7 +138,7 @@ def kfac_step(
     :param max_grad_norm: clip the gradient to this norm before preconditioning (None: no clipping)
     :param distributed: the ranks of data-parallel training, whose gradients are averaged before the clipping
         (the optimizer averages their statistics itself)
-    :return: the training loss's metrics, or None when ``training_loss`` stopped the update (no step taken)
+    :return: the training loss's metrics, and False when ``training_loss`` stopped the update (no step taken)
     """
     with optimizer.record_curvature() as curvature:
         distribution, values = policy_forward(policy, batch.observations, curvature)
@@ -148,11 +153,10 @@ def kfac_step(
         # in the block, so that a stopped update (PPO's target_kl) leaves the factors as a step not taken would;
         # paused, so that a loss that runs the policy again adds no rows to them
         with curvature.pause():
-            result = training_loss(batch, distribution, values)
-        if result is None:
+            loss, metrics = training_loss(batch, distribution, values)
+        if loss is None:
             curvature.discard()
-            return None
-    loss, metrics = result
+            return metrics, False
     optimizer.zero_grad()
     loss.backward()
     # the optimizer's own parameters: a critic fitted apart has gradients of its own
@@ -162,7 +166,7 @@ def kfac_step(
     if max_grad_norm is not None:
         torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
     optimizer.step()
-    return metrics
+    return metrics, True
 
 
 def mean_kl(old: Distribution, new: Distribution) -> float:
@@ -658,19 +662,21 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         stepped = 0
         stop = False
         for _ in range(n_epochs):
+            for key in LAST_EPOCH_METRICS:
+                metrics.pop(key, None)
             # a whole-batch update reuses the batch: its sample order (and so the random numbers each sample
             # gets in the Fisher loss) is the same in every epoch and in ACKTR
             batches = [whole] if batch_size is None else self.rollout_buffer.get(batch_size)
             for batch in batches:
-                step_metrics = kfac_step(
+                step_metrics, took = kfac_step(
                     self.policy, optimizer, batch, training_loss, vf_fisher_coef, self.max_grad_norm, self.distributed
                 )
-                if step_metrics is None:
+                for key, value in step_metrics.items():
+                    metrics.setdefault(key, []).append(value)
+                if not took:
                     stop = True
                     break
                 stepped += 1
-                for key, value in step_metrics.items():
-                    metrics.setdefault(key, []).append(value)
             self._n_updates += 1
             if stop:
                 break
@@ -705,7 +711,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             kl = self.global_mean(mean_kl(old_distribution, new_distribution), len(whole.returns)) if took_a_step else None
             self.kl_after_update = kl
         for key, values in metrics.items():
-            self.logger.record(f"train/{key}", float(np.mean(values)))
+            self.logger.record(f"train/{key}", float(values[-1] if key in LAST_STEP_METRICS else np.mean(values)))
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
         self.logger.record("train/explained_variance", explained_var)
         if hasattr(self.policy, "log_std"):

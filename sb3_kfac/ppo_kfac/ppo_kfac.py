@@ -221,7 +221,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
         return F.mse_loss(batch.returns, values)
 
     def _clipped_surrogate(self, clip_range: float) -> TrainingLoss:
-        def loss(batch: Any, distribution: Distribution, values: Tensor) -> tuple[Tensor, dict[str, float]] | None:
+        def loss(batch: Any, distribution: Distribution, values: Tensor) -> tuple[Tensor | None, dict[str, float]]:
             log_prob = distribution.log_prob(batch_actions(self.action_space, batch.actions))
             advantages = batch.advantages
             if self.normalize_advantage and len(advantages) > 1:
@@ -245,7 +245,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
             if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
                 if self.verbose >= 1:
                     print(f"Early stopping at update {self._n_updates} due to reaching max kl: {approx_kl:.2f}")
-                return None
+                return None, {"approx_kl": approx_kl}
             return total, {
                 "policy_gradient_loss": policy_loss.item(),
                 **value_metrics,
