@@ -201,6 +201,21 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
 
 
+@pytest.mark.parametrize("fit, saved_rate", [("kfac", 0.1), ("adam", 3e-3)])
+def test_a_critic_learning_rate_given_to_load_is_the_one_the_critic_steps_with(fit, saved_rate, tmp_path):
+    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit=fit)
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    assert PPOKFAC.load(tmp_path / "model.zip").critic_optimizer.param_groups[0]["lr"] == saved_rate
+    with pytest.warns(UserWarning, match=r"critic_learning_rate 1e-05 \(saved: "):
+        loaded = PPOKFAC.load(tmp_path / "model.zip", critic_learning_rate=1e-5)
+    assert loaded.critic_learning_rate == loaded.critic_optimizer.param_groups[0]["lr"] == 1e-5
+    loaded.save(tmp_path / "again.zip")
+    assert PPOKFAC.load(tmp_path / "again.zip").critic_optimizer.param_groups[0]["lr"] == 1e-5
+    with pytest.raises(ValueError, match="critic_learning_rate"):
+        PPOKFAC.load(tmp_path / "model.zip", critic_learning_rate=-1.0)
+
+
 def test_a_model_saved_before_float32_eigh_dim_and_eigh_async_runs_as_it_was_trained(tmp_path, monkeypatch):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="kfac")
     assert model.kfac_optimizer.float32_eigh_dim == 256 and model.critic_optimizer.float32_eigh_dim == 256

@@ -467,9 +467,9 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     ) -> Any:
         """SB3's ``load``; the K-FAC settings given here take effect in the loaded optimizers.
 
-        ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs`` and ``adaptive_lr_kwargs`` (as rl-zoo3's ``-i``
-        passes them) are merged into the saved ones, written into the optimizers, and are what the model then
-        reports and saves. Without them, or with the saved values, the saved state is resumed as it was, the adapted
+        ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs``, ``adaptive_lr_kwargs`` and ``critic_learning_rate``
+        (as rl-zoo3's ``-i`` passes them) are merged into the saved ones, written into the optimizers, and are what the
+        model then reports and saves. Without them, or with the saved values, the saved state is resumed as it was, the adapted
         learning rate included.
         """
         check_zip(cls.__name__, path)
@@ -509,6 +509,18 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             initial = check_learning_rate(algorithm, self.learning_rate)
             for group in self.policy.optimizer.param_groups:
                 group["lr"] = initial
+        if "critic_learning_rate" in given:
+            # the saved critic optimizer's state, restored after SB3 built it with the given rate, holds the saved one
+            rate = given["critic_learning_rate"]
+            if self.critic_optimizer is None:
+                check(algorithm, "critic_learning_rate", rate, rate is None, "None with critic_fit='joint'")
+            else:
+                saved = {"critic_learning_rate": self.critic_learning_rate}
+                self.critic_learning_rate = rate
+                self._resolve_critic(algorithm)  # None: the fit's default; checked as by the constructor
+                warn_changed(algorithm, "settings", saved, {"critic_learning_rate": self.critic_learning_rate})
+                for group in self.critic_optimizer.param_groups:
+                    group["lr"] = self.critic_learning_rate
         if "adaptive_lr_kwargs" in given:
             allowed = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
             changes = known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)

@@ -45,7 +45,7 @@ OWN_SETTINGS = (
 NEWER_SETTINGS = ("float32_eigh_dim", "eigh_async", "free_damping")
 
 # load()'s keywords that KFACAlgorithm._apply_loaded_settings writes into the loaded optimizers
-LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs")
+LOAD_OVERRIDES = ("learning_rate", "kfac_kwargs", "critic_kfac_kwargs", "adaptive_lr_kwargs", "critic_learning_rate")
 
 # KFACOptimizer settings kept in its param groups, and those kept as its attributes; the others shape its state
 GROUP_SETTINGS = ("momentum", "damping", "kl_clip", "weight_decay", "dampening", "free_damping")
