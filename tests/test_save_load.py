@@ -201,6 +201,20 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
 
 
+def test_the_saved_schedule_given_again_to_load_resumes_the_adapted_rate(tmp_path):
+    with pytest.warns(UserWarning, match="only its initial value"):
+        model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, learning_rate=LinearSchedule(0.03, 0.0, 1.0))
+    model.learn(128)
+    adapted = model.policy.optimizer.param_groups[0]["lr"]
+    assert adapted != 0.03
+    model.save(tmp_path / "model.zip")
+    # rl-zoo3's -i builds a new schedule object for the entry's lin_0.03: the same schedule
+    again = PPOKFAC.load(tmp_path / "model.zip", learning_rate=LinearSchedule(0.03, 0.0, 1.0))
+    assert again.policy.optimizer.param_groups[0]["lr"] == adapted
+    other = PPOKFAC.load(tmp_path / "model.zip", learning_rate=LinearSchedule(0.05, 0.0, 1.0))
+    assert other.policy.optimizer.param_groups[0]["lr"] == pytest.approx(0.05)
+
+
 @pytest.mark.parametrize("fit, saved_rate", [("kfac", 0.1), ("adam", 3e-3)])
 def test_a_critic_learning_rate_given_to_load_is_the_one_the_critic_steps_with(fit, saved_rate, tmp_path):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit=fit)

@@ -123,12 +123,13 @@ def atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[
 
 
 def same_rate(a: Any, b: Any) -> bool:
-    """Whether two learning rates are the same: equal floats, or the same schedule (rl-zoo3 wraps floats)."""
+    """Whether two learning rates are the same: equal floats (rl-zoo3 wraps them in a ``ConstantSchedule``), or
+    schedules of one type and equal attributes (rl-zoo3 builds a new ``LinearSchedule`` for ``lin_0.03`` each run)."""
 
     def value(rate: Any) -> Any:
         return rate.val if isinstance(rate, ConstantSchedule) else rate
 
-    return value(a) == value(b)
+    return _same(value(a), value(b))
 
 
 def _same(saved: Any, given: Any) -> bool:
