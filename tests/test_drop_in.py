@@ -43,3 +43,18 @@ def test_pposgd_is_ppo_with_the_reports_settings():
     for a, b in zip(pposgd.policy.parameters(), ppo.policy.parameters()):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     assert pposgd.policy.optimizer.param_groups[0]["lr"] == ppo.policy.optimizer.param_groups[0]["lr"] == 0.0
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_a_subclass_whose_constructor_takes_kwargs_builds_trains_and_loads(algo, tmp_path):
+    class Custom(algo):  # type: ignore[misc, valid-type]
+        def __init__(self, *args, my_option: int = 1, **kwargs):
+            self.my_option = my_option
+            super().__init__(*args, **kwargs)
+
+    model = Custom("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0)
+    with pytest.warns(UserWarning, match="vf_coef"):  # the joint-only weight set with the critic apart is still told
+        Custom("MlpPolicy", "Pendulum-v1", n_steps=64, vf_coef=0.9)
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    assert Custom.load(tmp_path / "model.zip").my_option == 1

@@ -420,8 +420,17 @@ class KFACAlgorithm(OnPolicyAlgorithm):
 
     def _joint_only_settings(self) -> list[tuple[str, float, float]]:
         """(name, value, default) of the settings that weigh the critic in the joint fit only."""
-        defaults = inspect.signature(type(self).__init__).parameters
-        return [(name, getattr(self, name), defaults[name].default) for name in ("vf_coef", "vf_fisher_coef")]
+        return [(name, getattr(self, name), self._constructor_default(name)) for name in ("vf_coef", "vf_fisher_coef")]
+
+    def _constructor_default(self, name: str) -> Any:
+        """The default of a constructor argument, from the first class up the MRO whose ``__init__`` names it (a
+        user's subclass may take ``**kwargs``)."""
+        for cls in type(self).__mro__:
+            if "__init__" in vars(cls):
+                parameter = inspect.signature(vars(cls)["__init__"]).parameters.get(name)
+                if parameter is not None and parameter.default is not inspect.Parameter.empty:
+                    return parameter.default
+        raise KeyError(name)
 
     def _choose_critic_fit(self, algorithm: str) -> None:
         """critic_fit="auto": the algorithm's ``auto_critic_fit`` where the critic shares no parameter with the actor,
