@@ -403,6 +403,41 @@ def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, c
     assert np.isfinite(saved.ret_rms.var).all() and np.isfinite(saved.obs_rms.var).all()
 
 
+@pytest.mark.fault(
+    family="numerical",
+    fault="one NaN observation under `VecNormalize` (it would poison the observation statistics for good)",
+    outcome=(
+        "the statistics are put back as they were, then `learn()` raises an error naming the environment and the step "
+        "(the policy cannot act on it); the parameters and the saved statistics stay finite"
+    ),
+)
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_a_nan_observation_under_vecnormalize_is_an_error_that_names_the_environment(algo, tmp_path):
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    class BadObservationAt(gym.Wrapper):
+        def __init__(self, env: gym.Env, at: int) -> None:
+            super().__init__(env)
+            self.at, self.count = at, 0
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.count += 1
+            return (obs * np.nan if self.count == self.at else obs), reward, terminated, truncated, info
+
+    env = VecNormalize(
+        DummyVecEnv([lambda: gym.make("Pendulum-v1"), lambda: BadObservationAt(gym.make("Pendulum-v1"), at=40)])
+    )
+    model = algo("MlpPolicy", env, n_steps=16, seed=0)
+    with pytest.raises(ValueError, match="invalid observation from environment 1 at step 80: not finite"):
+        model.learn(16 * 2 * 5)
+    assert all(torch.isfinite(p).all() for p in model.policy.parameters())
+    env.save(tmp_path / "vecnormalize.pkl")
+    saved = VecNormalize.load(tmp_path / "vecnormalize.pkl", DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+    assert np.isfinite(saved.obs_rms.mean).all() and np.isfinite(saved.obs_rms.var).all()
+
+
 @pytest.mark.parametrize("poisoned", ["advantages", "returns"])
 @pytest.mark.parametrize("critic_fit", ["kfac", "adam"])
 def test_one_update_with_a_step_between_stalled_ones_starts_the_count_again(poisoned, critic_fit):

@@ -159,9 +159,11 @@ class VecNormalizeGuard(BaseCallback):
     One NaN or inf reward (or observation) enters VecNormalize's running return variance (or observation
     statistics) and stays there: every later normalized reward is NaN and every later update would be skipped.
     After each step this callback checks the statistics; non-finite ones are put back as they were at the start
-    of the rollout, with a warning, and the running returns that carried the NaN restart at 0. The rollout that
-    held the poison gives no step (its gradients are not finite); training goes on with the next one. PPOKFAC and
-    ACKTR add it to ``learn()`` themselves when their environment is normalized.
+    of the rollout, with a warning, and the running returns that carried the NaN restart at 0. After a reward, the
+    rollout that held the poison gives no step (its gradients are not finite); training goes on with the next one.
+    An observation that is not finite is an error that names the environment that returned it, raised once the
+    statistics are put back (so that a VecNormalize saved afterwards is finite): the policy cannot act on it.
+    PPOKFAC and ACKTR add it to ``learn()`` themselves when their environment is normalized.
     """
 
     def __init__(self, verbose: int = 0) -> None:
@@ -227,7 +229,27 @@ class VecNormalizeGuard(BaseCallback):
                 "VecNormalizeGuard: non-finite VecNormalize statistics (a NaN or inf reward or observation) rejected; "
                 "kept as they were at the start of the rollout"
             )
+            _check_observations(env.get_original_obs(), self.num_timesteps)  # type: ignore[union-attr]
         return True
+
+
+def _check_observations(observations: Any, timesteps: int) -> None:
+    """An error naming the environments whose raw observation is not finite (None: nothing to check)."""
+    arrays = observations.values() if isinstance(observations, dict) else [observations]
+    bad = sorted(
+        {
+            int(i)
+            for array in arrays
+            if array is not None
+            for i in np.flatnonzero(~np.isfinite(array).reshape(len(array), -1).all(1))
+        }
+    )
+    if bad:
+        raise ValueError(
+            f"VecNormalizeGuard: invalid observation from environment {', '.join(map(str, bad))} at step {timesteps}: "
+            "not finite; the VecNormalize statistics are put back, but the policy cannot act on it. Allowed: finite "
+            "observations (SB3's VecCheckNan finds where they come from)"
+        )
 
 
 def _finite_rms(rms: Any) -> bool:
