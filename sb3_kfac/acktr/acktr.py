@@ -69,7 +69,7 @@ class ACKTR(KFACAlgorithm, A2C):
         free_damping None (the free parameters' own damping; None: ``damping``)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it,
-        in fewer and larger ones),
+        in fewer and larger ones, its gradient clipped at norm 0.5 as PPO's default clips it, whatever ``max_grad_norm``),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
         the report's description and sb3_kfac 0.2.0's) or ``"auto"`` (the default: ``"kfac"``, or ``"joint"``
         where the critic shares parameters with the actor, as a shared CNN does)
