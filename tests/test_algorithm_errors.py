@@ -3,11 +3,13 @@
 import re
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_kfac import ACKTR, PPOKFAC, KFACOptimizer, VecNormalizeGuard
 from sb3_kfac.common.critic import split_parameters
@@ -363,6 +365,22 @@ def test_statistics_that_normalize_nothing_are_no_error_and_a_nan_reward_leaves_
     assert np.isfinite(saved.ret_rms.var).all() and np.isfinite(saved.ret_rms.mean).all()
 
 
+class PoisonedStepAt(gym.Wrapper):
+    """At its ``at``-th step, ``reward`` instead of the real reward, or every observation entry ``observation``."""
+
+    def __init__(self, env: gym.Env, at: int, reward: float | None = None, observation: float | None = None) -> None:
+        super().__init__(env)
+        self.at, self.count, self.reward, self.observation = at, 0, reward, observation
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.count += 1
+        if self.count == self.at:
+            obs = obs if self.observation is None else np.full_like(obs, self.observation)
+            reward = reward if self.reward is None else self.reward
+        return obs, reward, terminated, truncated, info
+
+
 @pytest.mark.fault(
     family="numerical",
     fault="one NaN or inf reward under `VecNormalize` (alone, it would make the return variance NaN for good)",
@@ -375,20 +393,7 @@ def test_statistics_that_normalize_nothing_are_no_error_and_a_nan_reward_leaves_
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
 @pytest.mark.parametrize("critic_fit", ["auto", "adam"])
 def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, critic_fit, tmp_path, caplog):
-    import gymnasium as gym
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    class BadRewardAt(gym.Wrapper):
-        def __init__(self, env: gym.Env, at: int) -> None:
-            super().__init__(env)
-            self.at, self.count = at, 0
-
-        def step(self, action):
-            obs, reward, terminated, truncated, info = self.env.step(action)
-            self.count += 1
-            return obs, bad if self.count == self.at else reward, terminated, truncated, info
-
-    env = VecNormalize(DummyVecEnv([lambda: BadRewardAt(gym.make("Pendulum-v1"), at=40)]))
+    env = VecNormalize(DummyVecEnv([lambda: PoisonedStepAt(gym.make("Pendulum-v1"), at=40, reward=bad)]))
     model = PPOKFAC("MlpPolicy", env, n_steps=16, seed=0, critic_fit=critic_fit)
     model.learn(16 * 3)  # the poison is in the third rollout
     after_poison = [p.detach().clone() for p in model.policy.parameters()]
@@ -413,21 +418,10 @@ def test_a_nan_reward_under_vecnormalize_is_rejected_and_training_goes_on(bad, c
 )
 @pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
 def test_a_nan_observation_under_vecnormalize_is_an_error_that_names_the_environment(algo, tmp_path):
-    import gymnasium as gym
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    class BadObservationAt(gym.Wrapper):
-        def __init__(self, env: gym.Env, at: int) -> None:
-            super().__init__(env)
-            self.at, self.count = at, 0
-
-        def step(self, action):
-            obs, reward, terminated, truncated, info = self.env.step(action)
-            self.count += 1
-            return (obs * np.nan if self.count == self.at else obs), reward, terminated, truncated, info
-
     env = VecNormalize(
-        DummyVecEnv([lambda: gym.make("Pendulum-v1"), lambda: BadObservationAt(gym.make("Pendulum-v1"), at=40)])
+        DummyVecEnv(
+            [lambda: gym.make("Pendulum-v1"), lambda: PoisonedStepAt(gym.make("Pendulum-v1"), at=40, observation=np.nan)]
+        )
     )
     model = algo("MlpPolicy", env, n_steps=16, seed=0)
     with pytest.raises(ValueError, match="invalid observation from environment 1 at step 80: not finite"):
