@@ -22,6 +22,11 @@ from tests.test_save_load import assert_same_tensors
 SMALL = dict(net_arch=dict(pi=[8], vf=[8]))
 
 
+def small_pendulum(**kwargs) -> PPOKFAC:
+    """A seeded PPOKFAC on Pendulum with 64-step rollouts and 8-unit nets, with one rollout collected."""
+    return collected(PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, policy_kwargs=SMALL, **kwargs))
+
+
 def collected(model):
     """A model with one rollout in its buffer, ready for train()."""
     _, callback = model._setup_learn(model.n_steps)
@@ -38,19 +43,13 @@ def layer_matrix(layer: nn.Linear) -> torch.Tensor:
 def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone(weight_decay_mode):
     # weight decay of the damping's order, so that either mode's terms (wd·θ in the gradient, wd in the damping) show
     damping, weight_decay, lr, kl_clip = 0.1, 0.05, 0.5, 1e-3
-    model = PPOKFAC(
-        "MlpPolicy",
-        "Pendulum-v1",
-        n_steps=64,
-        seed=0,
-        policy_kwargs=SMALL,
+    model = small_pendulum(
         critic_fit="kfac",
         critic_learning_rate=lr,
         critic_kfac_kwargs=dict(
             momentum=0.0, damping=damping, weight_decay=weight_decay, weight_decay_mode=weight_decay_mode, kl_clip=kl_clip
         ),
     )
-    collected(model)
     policy, critic_opt = model.policy, model.critic_optimizer
     # one actor step first, so that the actor's optimizer has momentum, factors and a step count to keep
     whole = next(model.rollout_buffer.get(None))
@@ -102,18 +101,7 @@ def test_kfac_critic_step_equals_a_dense_solve_on_the_critic_blocks_alone(weight
 
 def test_adam_critic_fit_is_torch_s_adam_on_shuffled_minibatches_with_a_clipped_gradient():
     lr, epochs, batch_size = 3e-3, 2, 16
-    model = PPOKFAC(
-        "MlpPolicy",
-        "Pendulum-v1",
-        n_steps=64,
-        seed=0,
-        policy_kwargs=SMALL,
-        critic_fit="adam",
-        critic_learning_rate=lr,
-        n_critic_epochs=epochs,
-        critic_batch_size=batch_size,
-    )
-    collected(model)
+    model = small_pendulum(critic_fit="adam", critic_learning_rate=lr, n_critic_epochs=epochs, critic_batch_size=batch_size)
     policy, buffer = model.policy, model.rollout_buffer
     whole = next(buffer.get(None))  # flattens the buffer's arrays in their rollout order
     actor_before = {name: p.detach().clone() for name, p in policy.named_parameters() if "value" not in name}
