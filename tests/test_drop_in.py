@@ -1,6 +1,7 @@
 """The drop-in promise: every SB3 keyword is accepted, and PPOSGD is SB3's PPO with the report's settings."""
 
 import inspect
+import warnings
 
 import pytest
 import torch
@@ -58,3 +59,39 @@ def test_a_subclass_whose_constructor_takes_kwargs_builds_trains_and_loads(algo,
     model.learn(64)
     model.save(tmp_path / "model.zip")
     assert Custom.load(tmp_path / "model.zip").my_option == 1
+
+
+@pytest.mark.parametrize("n_envs", [1, 2, 3])
+def test_one_step_rollouts_that_sb3_accepts_build_and_train_without_a_mini_batch_warning(n_envs):
+    from stable_baselines3.common.env_util import make_vec_env
+
+    env = make_vec_env("Pendulum-v1", n_envs=n_envs)
+    normalize = n_envs > 1  # a one-sample rollout cannot be normalized; SB3 rejects it, and so do we
+    PPO("MlpPolicy", env, n_steps=1, batch_size=n_envs, normalize_advantage=normalize)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = PPOKFAC("MlpPolicy", env, n_steps=1, normalize_advantage=normalize, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(3 * n_envs)
+    assert model.batch_size is None and model.policy.optimizer.steps == 3 * model.n_epochs
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))
+    if not normalize:
+        return
+    with pytest.raises(AssertionError, match="n_steps \\* n_envs` must be greater than 1"):
+        PPO("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=1), n_steps=1, batch_size=2)
+    with pytest.raises(AssertionError, match="n_steps \\* n_envs` must be greater than 1"):
+        PPOKFAC("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=1), n_steps=1)
+
+
+def test_acktr_takes_one_step_rollouts_as_a2c_does_and_rejects_normalizing_one_advantage():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    A2C("MlpPolicy", "Pendulum-v1", n_steps=1).learn(3)
+    for n_envs, normalize in [(1, False), (2, True)]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a NaN advantage would warn in torch's std()
+            model = ACKTR("MlpPolicy", make_vec_env("Pendulum-v1", n_envs=n_envs), n_steps=1, normalize_advantage=normalize)
+            model.learn(3 * n_envs)
+        assert model.policy.optimizer.steps == 3 and model.policy.optimizer.skipped_steps == 0
+    with pytest.raises(ValueError, match="ACKTR: invalid n_steps=1 with one environment and normalize_advantage=True"):
+        ACKTR("MlpPolicy", "Pendulum-v1", n_steps=1)  # ACKTR normalizes by default (A2C does not)

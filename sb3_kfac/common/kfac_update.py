@@ -366,6 +366,12 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         check(algorithm, "vf_coef", vf_coef, finite(vf_coef) and vf_coef >= 0, "a finite float >= 0")
         self.distributed = resolve(algorithm, getattr(self, "distributed", False))
         self.seed = rank_seed(self.seed, self.distributed, self.n_envs)
+        world_size = 1 if self.distributed is None else self.distributed.world_size
+        if self.normalize_advantage and self.n_steps * self.n_envs * world_size == 1:  # type: ignore[attr-defined]
+            raise ValueError(  # one advantage standardizes to NaN: every step would be skipped
+                f"{algorithm}: invalid n_steps=1 with one environment and normalize_advantage=True; allowed: "
+                "n_steps * n_envs > 1, or normalize_advantage=False"
+            )
         super()._setup_model()
         if self.distributed is not None:
             self.distributed.broadcast_parameters(self.policy)

@@ -166,41 +166,44 @@ class PPOKFAC(KFACAlgorithm, PPO):
             critic_kfac_kwargs,
             distributed,
         )
-        super().__init__(
-            policy,
-            env,
-            learning_rate=learning_rate,
-            n_steps=n_steps,
-            # SB3's checks want a size: the rollout's, which a whole-batch update uses
-            batch_size=n_steps if batch_size is None else batch_size,
-            n_epochs=n_epochs,
-            gamma=gamma,
-            gae_lambda=gae_lambda,
-            clip_range=clip_range,
-            clip_range_vf=clip_range_vf,
-            normalize_advantage=normalize_advantage,
-            ent_coef=ent_coef,
-            vf_coef=vf_coef,
-            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
-            use_sde=use_sde,
-            sde_sample_freq=sde_sample_freq,
-            rollout_buffer_class=rollout_buffer_class,
-            rollout_buffer_kwargs=rollout_buffer_kwargs,
-            target_kl=target_kl,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            policy_kwargs=policy_kwargs,
-            verbose=verbose,
-            seed=seed,
-            device=device,
-            _init_setup_model=_init_setup_model,
-        )
+        with warnings.catch_warnings():
+            if batch_size is None:  # SB3's warning on a mini-batch that does not divide the rollout is moot
+                warnings.filterwarnings("ignore", message="You have specified a mini-batch size", category=UserWarning)
+            super().__init__(
+                policy,
+                env,
+                learning_rate=learning_rate,
+                n_steps=n_steps,
+                # SB3's checks want a mini-batch size > 1: a whole-batch update uses the rollout, whatever is given here
+                batch_size=max(n_steps, 2) if batch_size is None else batch_size,
+                n_epochs=n_epochs,
+                gamma=gamma,
+                gae_lambda=gae_lambda,
+                clip_range=clip_range,
+                clip_range_vf=clip_range_vf,
+                normalize_advantage=normalize_advantage,
+                ent_coef=ent_coef,
+                vf_coef=vf_coef,
+                max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
+                use_sde=use_sde,
+                sde_sample_freq=sde_sample_freq,
+                rollout_buffer_class=rollout_buffer_class,
+                rollout_buffer_kwargs=rollout_buffer_kwargs,
+                target_kl=target_kl,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                policy_kwargs=policy_kwargs,
+                verbose=verbose,
+                seed=seed,
+                device=device,
+                _init_setup_model=_init_setup_model,
+            )
         self.batch_size = batch_size  # type: ignore[assignment]
 
     def _setup_model(self) -> None:
-        # again here: load() sets the attributes it is given without __init__'s checks
-        whole = self.batch_size == self.n_steps * getattr(self, "n_envs", 1)  # __init__ hands SB3 the rollout's size
-        _check_batches(self.n_epochs, None if whole else self.batch_size, self.normalize_advantage, warn=False)
+        # again here: load() sets the attributes it is given without __init__'s checks (in __init__, the batch size
+        # is SB3's stand-in, >= 2)
+        _check_batches(self.n_epochs, self.batch_size, self.normalize_advantage, warn=False)
         super()._setup_model()
 
     def train(self) -> None:
