@@ -165,6 +165,43 @@ def test_save_sb3_writes_a_zip_that_plain_sb3_loads_predicts_and_trains(algo, sb
     assert plain.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
 
 
+@pytest.mark.parametrize(
+    "algo, sb3_class, kwargs",
+    [(PPOKFAC, "PPO", dict(critic_fit="joint")), (PPOKFAC, "PPO", dict(critic_fit="adam")), (ACKTR, "A2C", {})],
+)
+@pytest.mark.fault(
+    family="saves",
+    fault="`set_parameters` given a zip of plain SB3 (its optimizer state is Adam's or RMSprop's, not K-FAC's)",
+    outcome=(
+        "an error that says what the zip is and how to take its weights alone, before anything is written (SB3 loaded "
+        "the policy, then failed on the optimizer)"
+    ),
+)
+def test_parameters_of_a_plain_sb3_model_are_refused_whole_and_its_weights_load_alone(algo, sb3_class, kwargs, tmp_path):
+    import stable_baselines3
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    sb3_model = getattr(stable_baselines3, sb3_class)("MlpPolicy", "Pendulum-v1", n_steps=64, seed=1)
+    sb3_model.learn(64)
+    sb3_model.save(tmp_path / "sb3.zip")
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **kwargs)
+    model.learn(64)
+    policy_before = copy.deepcopy(model.policy.state_dict())
+    optimizer_before = copy.deepcopy(model.policy.optimizer.state_dict())
+    with pytest.raises(ValueError, match=f"{algo.__name__}: the saved policy.optimizer is not a KFACOptimizer's"):
+        model.set_parameters(tmp_path / "sb3.zip")
+    with pytest.raises(ValueError, match="nothing was loaded"):
+        model.set_parameters(tmp_path / "sb3.zip", exact_match=False)
+    assert_same_tensors(model.policy.state_dict(), policy_before)
+    assert_same_tensors(model.policy.optimizer.state_dict(), optimizer_before)
+
+    _, params, _ = load_from_zip_file(tmp_path / "sb3.zip")
+    model.set_parameters({"policy": params["policy"]}, exact_match=False)  # the way the error names
+    assert_same_tensors(model.policy.state_dict(), sb3_model.policy.state_dict())
+    assert_same_tensors(model.policy.optimizer.state_dict(), optimizer_before)
+    model.learn(64)
+
+
 @pytest.mark.fault(
     family="saves",
     fault="`load()` (or rl-zoo3's `-i`) given new K-FAC settings and learning rate",

@@ -579,6 +579,14 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: torch.device | str = "auto") -> None:
         if not isinstance(load_path_or_dict, dict):  # a zip: its parameters, checked before any is written
             _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, load_data=False, device=device)
+        saved_optimizer = load_path_or_dict.get("policy.optimizer")
+        if saved_optimizer is not None and "kfac" not in saved_optimizer:  # SB3 would load the policy, then fail here
+            raise ValueError(
+                f"{type(self).__name__}: the saved policy.optimizer is not a KFACOptimizer's (a model of SB3's PPO or "
+                "A2C, or of PPOSGD?); nothing was loaded. To start from its weights alone: "
+                "model.set_parameters({'policy': params['policy']}, exact_match=False), with params from "
+                "stable_baselines3.common.save_util.load_from_zip_file"
+            )
         if exact_match and "policy" in load_path_or_dict:
             saved = load_path_or_dict.get("critic_optimizer")
             saved_fit = "joint" if saved is None else "kfac" if "kfac" in saved else "adam"
