@@ -1,5 +1,6 @@
 """Logged keys: all of SB3's PPO (or A2C) train/* keys plus K-FAC's; TensorBoard run names."""
 
+import math
 import os
 
 import pytest
@@ -54,3 +55,20 @@ def test_tensorboard_run_names(algo, tmp_path):
     model.learn(64)
     model.learn(64)
     assert sorted(os.listdir(tmp_path)) == [f"{algo.__name__}_1", f"{algo.__name__}_2"]
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+def test_an_update_that_took_no_step_logs_no_kl_and_no_trust_scale(algo):
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from tests.test_algorithm_errors import PoisonedStepAt
+
+    env = DummyVecEnv([lambda: PoisonedStepAt(gym.make("Pendulum-v1"), at=40, reward=float("nan"))])
+    model = algo("MlpPolicy", env, n_steps=16, seed=0)
+    rows = [row for row in logged(model, 5 * 16).values if "train/trust_scale" in row]  # a row logs the update before
+    skipped = [row["train/skipped_steps"] for row in rows]
+    assert skipped[0] == skipped[1] == 0 < skipped[2] == skipped[3]  # the poison is in the third rollout
+    poisoned = rows.pop(2)
+    assert math.isnan(poisoned["train/trust_scale"]) and math.isnan(poisoned["train/kl"])
+    assert all(0 < row["train/trust_scale"] <= 1 and row["train/kl"] >= 0 for row in rows)

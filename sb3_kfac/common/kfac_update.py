@@ -753,7 +753,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             self.logger.record("train/std", torch.exp(self.policy.log_std).mean().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/kl", math.nan if self.kl_after_update is None else self.kl_after_update)
-        self.logger.record("train/trust_scale", optimizer.last_trust_scale)
+        self.logger.record("train/trust_scale", optimizer.last_trust_scale if took_a_step else math.nan)
         self.logger.record("train/skipped_steps", optimizer.skipped_steps)
         self.logger.record("train/eigh_failures", optimizer.eigh_failures)
         self.logger.record("train/rejected_statistics", optimizer.rejected_statistics)
