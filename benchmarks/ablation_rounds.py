@@ -100,7 +100,7 @@ ACKTR_CODE = AcktrRule(
     "acktr_code",
     "the ACKTR code's settings where sb3_kfac has them (`acktr_code`)",
     "the runs of the latter",
-    "the ACKTR code's settings",
+    "the ACKTR code's setting",
 )
 ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC, ACKTR_CODE)
 

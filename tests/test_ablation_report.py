@@ -903,7 +903,7 @@ def test_acktr_s_code_settings_rule_comes_after_the_adam_critic_rule_and_keeps_i
     settings = ablation.load(results, 1_000_000)
     text = "\n".join(tables.acktr_rule(settings, 1_000_000, code))
     assert text.startswith(f"Between ACKTR's setting by the rule above (`{adam.challenger}`) and the ACKTR code's settings")
-    assert "the ACKTR code's settings is ahead on\n0 of 3 (none)" in text
+    assert "the ACKTR code's setting is ahead on\n0 of 3 (none)" in text
     assert tables.acktr_choice(settings, 1_000_000, code) == adam.challenger
     groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
     assert set(groups["screen_acktr_code"]["variants"]) == {code.challenger}
@@ -922,3 +922,12 @@ def test_a_stage_runs_its_round_s_variant_as_screened_at_1m_steps_and_5_seeds(st
     assert sorted(final["envs"]) == sorted(rounds.ENVS) and final["base"] == screen["base"]
     for variant, settings in final["variants"].items():
         assert screen["variants"][variant] == settings
+
+
+def test_acktr_s_evaluated_group_runs_the_setting_acktr_s_rules_took_as_it_was_screened():
+    # the committed runs decided the chain (docs/ablation.md): the code's settings led on one environment of three
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    evaluated, screen = groups["final_acktr_evaluated"], groups["screen_acktr_adam_critic"]
+    assert evaluated["variants"] == screen["variants"] and set(evaluated["variants"]) == {rounds.ACKTR_ADAM_CRITIC.challenger}
+    assert evaluated["base"] == screen["base"] and sorted(evaluated["envs"]) == sorted(screen["envs"])
+    assert int(evaluated["n_timesteps"]) == int(screen["n_timesteps"]) and not set(evaluated["seeds"]) & set(screen["seeds"])

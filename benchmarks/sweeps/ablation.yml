@@ -543,7 +543,7 @@ groups:
     envs: [Reacher-v5, InvertedDoublePendulum-v5, Hopper-v5]
     seeds: [0, 1, 2]
     n_timesteps: 1000000
-    variants:
+    variants: &acktr_adam_critic
       adam_critic_5x512+delta_0.01+free_damping_0.2:
         critic_fit: adam
         n_critic_epochs: 5
@@ -580,8 +580,9 @@ groups:
           - gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
-  # the published ACKTR"). ACKTR's rules stay on seeds 0-2. To run after ACKTR's rules decide: its variant then becomes
-  # the setting they take.
+  # the published ACKTR"). ACKTR's rules stay on seeds 0-2. The setting they take: the critic fitted by Adam with log_std
+  # by its own damping 0.2 (screen_acktr_adam_critic's), which the ACKTR code's settings led on InvertedDoublePendulum
+  # alone. ACKTR's default becomes it once these runs are in.
   final_acktr_evaluated:
     algos: [acktr]
     base: {acktr: *report}
@@ -589,4 +590,4 @@ groups:
     seeds: [3, 4, 5, 6, 7]
     n_timesteps: 1000000
     eval_freq: 10000
-    variants: *candidate_exact
+    variants: *acktr_adam_critic
