@@ -14,8 +14,8 @@ AUTO = dict(free_curvature="auto")
 
 
 def test_auto_steps_log_std_by_its_gradient_over_its_own_damping():
-    """Δlog_std = −η·ν·(∇ + wd·θ)/(0.2 + wd), where the layers are damped by 0.01."""
-    kfac_kwargs = dict(free_curvature="auto", momentum=0.0)
+    """Δlog_std = −η·(∇ + wd·θ)/(0.2 + wd), where the layers are damped by 0.01 (no trust region: ν is 1)."""
+    kfac_kwargs = dict(free_curvature="auto", momentum=0.0, kl_clip=None)
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, n_epochs=1, seed=0, kfac_kwargs=kfac_kwargs)
     optimizer, log_std = model.kfac_optimizer, model.policy.log_std
     seen = {}
@@ -30,9 +30,9 @@ def test_auto_steps_log_std_by_its_gradient_over_its_own_damping():
     optimizer.step = recorded_step
     model.learn(64)
     group = optimizer.param_groups[0]
-    assert (group["damping"], group["free_damping"], group["weight_decay"]) == (1e-2, 0.2, 3e-4)
+    assert (group["damping"], group["free_damping"], group["weight_decay"], group["kl_clip"]) == (1e-2, 0.2, 3e-4, None)
     decayed = seen["grad"] + 3e-4 * seen["before"]
-    expected = seen["before"] - seen["lr"] * optimizer.last_trust_scale * decayed / (0.2 + 3e-4)
+    expected = seen["before"] - seen["lr"] * decayed / (0.2 + 3e-4)
     torch.testing.assert_close(seen["after"], expected, rtol=1e-6, atol=1e-9)
 
 
