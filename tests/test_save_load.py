@@ -209,7 +209,8 @@ def test_parameters_of_a_plain_sb3_model_are_refused_whole_and_its_weights_load_
         "they take effect in the loaded optimizers, merged into the saved ones, and are what the model reports and re-saves"
     ),
 )
-def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_saves(tmp_path):
+@pytest.mark.parametrize("given_as", ["keywords", "custom_objects"])
+def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_saves(given_as, tmp_path):
     model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, kfac_kwargs=dict(kl_clip=0.05), critic_fit="kfac")
     model.learn(128)
     adapted = model.policy.optimizer.param_groups[0]["lr"]
@@ -219,13 +220,16 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     assert resumed.policy.optimizer.param_groups[0]["lr"] == adapted
     assert resumed.policy.optimizer.param_groups[0]["damping"] == 1e-2
 
-    changed = PPOKFAC.load(
-        tmp_path / "model.zip",
+    given = dict(
         learning_rate=0.01,
         kfac_kwargs=dict(damping=0.2, stat_decay=0.9),
         critic_kfac_kwargs=dict(damping=0.3),
         adaptive_lr_kwargs=dict(delta=0.01),
     )
+    if given_as == "keywords":
+        changed = PPOKFAC.load(tmp_path / "model.zip", **given)
+    else:  # SB3's way of replacing a saved attribute; a keyword given beside it wins, as in SB3
+        changed = PPOKFAC.load(tmp_path / "model.zip", custom_objects={**given, "learning_rate": 0.5}, learning_rate=0.01)
     group = changed.policy.optimizer.param_groups[0]
     assert (group["lr"], group["damping"], group["kl_clip"]) == (0.01, 0.2, 0.05)  # kl_clip: the saved one, kept
     assert changed.policy.optimizer.stat_decay == 0.9

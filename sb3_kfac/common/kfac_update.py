@@ -482,25 +482,33 @@ class KFACAlgorithm(OnPolicyAlgorithm):
     ) -> Any:
         """SB3's ``load``; the K-FAC settings given here take effect in the loaded optimizers.
 
-        ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs``, ``adaptive_lr_kwargs`` and ``critic_learning_rate``
-        (as rl-zoo3's ``-i`` passes them) are merged into the saved ones, written into the optimizers, and are what the
-        model then reports and saves. Without them, or with the saved values, the saved state is resumed as it was, the adapted
-        learning rate included.
+        ``learning_rate``, ``kfac_kwargs``, ``critic_kfac_kwargs``, ``adaptive_lr_kwargs`` and ``critic_learning_rate``,
+        given as keywords (as rl-zoo3's ``-i`` passes them) or in ``custom_objects``, are merged into the saved ones,
+        written into the optimizers, and are what the model then reports and saves. Without them, or with the saved
+        values, the saved state is resumed as it was, the adapted learning rate included.
         """
         check_zip(cls.__name__, path)
         legacy = "critic_fit" not in saved_settings(path)  # saved by sb3_kfac 0.2.0
         if legacy and "critic_fit" not in kwargs:
             kwargs["critic_fit"] = "joint"  # its critic is in the actor's optimizer
-        given = {key: kwargs.pop(key) for key in LOAD_OVERRIDES if key in kwargs}
-        model = super().load(
-            path,
-            env=env,
-            device=device,
-            custom_objects=custom_objects,
-            print_system_info=print_system_info,
-            force_reset=force_reset,
-            **kwargs,
-        )
+        # in custom_objects as in keywords (the keywords win, as in SB3): SB3 would set the attribute and leave the
+        # restored optimizers running the saved settings
+        custom_objects = dict(custom_objects or {})
+        given = {key: custom_objects.pop(key) for key in LOAD_OVERRIDES if key in custom_objects}
+        given.update({key: kwargs.pop(key) for key in LOAD_OVERRIDES if key in kwargs})
+        with warnings.catch_warnings():
+            # a saved value that cannot be unpickled here is replaced by the one given, as SB3's custom_objects does
+            for key in given:
+                warnings.filterwarnings("ignore", message=f"Could not deserialize object {key}\\.")
+            model = super().load(
+                path,
+                env=env,
+                device=device,
+                custom_objects=custom_objects,
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
         if legacy:  # the settings 0.2.0 had and did not save, so that the model reports (and saves) what it runs
             model.kfac_kwargs = {**LEGACY_KFAC_SETTINGS, **model.kfac_kwargs}
             model.adaptive_lr_kwargs = {**LEGACY_ADAPTIVE_LR_SETTINGS, **model.adaptive_lr_kwargs}
