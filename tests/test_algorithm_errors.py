@@ -143,6 +143,33 @@ def test_a_policy_that_is_not_actor_critic_is_named_before_sb3_builds_it():
         PPOKFAC(DQNPolicy, "CartPole-v1")
 
 
+class MaskingPolicy(ActorCriticPolicy):
+    """Action 1 forbidden, by overriding the methods that build the distribution (what SB3's PPO trains as written)."""
+
+    def _get_action_dist_from_latent(self, latent_pi):
+        distribution = super()._get_action_dist_from_latent(latent_pi)
+        logits = distribution.distribution.logits.clone()
+        logits[:, 1] = -1e8
+        return self.action_dist.proba_distribution(action_logits=logits)
+
+
+class LoggingForwardPolicy(ActorCriticPolicy):
+    def forward(self, obs, deterministic=False):
+        return super().forward(obs, deterministic)
+
+
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize(
+    "policy, overridden", [(MaskingPolicy, "_get_action_dist_from_latent"), (LoggingForwardPolicy, "forward")]
+)
+def test_a_policy_that_overrides_how_it_acts_is_refused_by_name(algo, policy, overridden):
+    from stable_baselines3 import PPO
+
+    PPO(policy, "CartPole-v1", n_steps=64, batch_size=64).learn(64)  # SB3's loss goes through the override
+    with pytest.raises(ValueError, match=f"{algo.__name__}: invalid policy={policy.__name__}: it overrides {overridden}\\."):
+        algo(policy, "CartPole-v1", n_steps=64)
+
+
 class FrozenPolicy(ActorCriticPolicy):
     def _build(self, lr_schedule) -> None:
         super()._build(lr_schedule)

@@ -105,6 +105,8 @@ KFAC_DEFAULTS: dict[str, Any] = dict(
 ALGORITHM_CRITIC_FITS = ("auto", *CRITIC_FITS)
 
 
+# the methods that define what an SB3 actor-critic policy acts with, which the K-FAC update rebuilds from its modules
+DISTRIBUTION_METHODS = ("forward", "evaluate_actions", "get_distribution", "predict_values", "_get_action_dist_from_latent")
 # updates in a row whose every K-FAC step was skipped before training stops with an error instead of running on
 # unchanged (a NaN reward that poisoned the normalization, an eigendecomposition that always fails)
 MAX_SKIPPED_UPDATES = 10
@@ -360,6 +362,17 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             raise ValueError(
                 f"{algorithm}: invalid policy={name}; allowed: an SB3 ActorCriticPolicy (MlpPolicy, CnnPolicy, "
                 "MultiInputPolicy or a subclass)"
+            )
+        overridden = [
+            name for name in DISTRIBUTION_METHODS if getattr(policy_class, name) is not getattr(ActorCriticPolicy, name)
+        ]
+        if overridden:
+            raise ValueError(
+                f"{algorithm}: invalid policy={policy_class.__name__}: it overrides {', '.join(overridden)}. K-FAC's update "
+                "builds the action distribution and the values from the policy's modules (extract_features, "
+                "mlp_extractor, action_net, log_std, value_net) in one pass that records their curvature, so it would "
+                "train another policy than the one that acts; allowed: a subclass that changes those modules "
+                "(features_extractor_class, net_arch, activation_fn), not these methods"
             )
         ent_coef, vf_coef = self.ent_coef, self.vf_coef  # type: ignore[attr-defined]
         check(algorithm, "ent_coef", ent_coef, finite(ent_coef), "a finite float")
