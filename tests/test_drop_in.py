@@ -95,3 +95,29 @@ def test_acktr_takes_one_step_rollouts_as_a2c_does_and_rejects_normalizing_one_a
         assert model.policy.optimizer.steps == 3 and model.policy.optimizer.skipped_steps == 0
     with pytest.raises(ValueError, match="ACKTR: invalid n_steps=1 with one environment and normalize_advantage=True"):
         ACKTR("MlpPolicy", "Pendulum-v1", n_steps=1)  # ACKTR normalizes by default (A2C does not)
+
+
+def test_numpy_scalars_are_taken_as_sb3_takes_them_and_bools_are_not_counts(tmp_path):
+    import numpy as np
+
+    kwargs = dict(n_epochs=np.int64(2), batch_size=np.int64(32), ent_coef=np.float32(0.01))
+    PPO("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs).learn(64)
+    model = PPOKFAC(
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=64,
+        seed=0,
+        n_critic_epochs=np.int64(3),
+        critic_batch_size=np.int64(32),
+        critic_learning_rate=np.float32(1e-3),
+        kfac_kwargs=dict(damping=np.float32(0.02), inv_update_freq=np.int64(5)),
+        **kwargs,
+    )
+    model.learn(64)
+    assert model.policy.optimizer.steps == 2 * 2 and model.policy.optimizer.param_groups[0]["damping"] == np.float32(0.02)
+    assert model.critic_optimizer.param_groups[0]["lr"] == np.float32(1e-3)
+    model.save(tmp_path / "model.zip")
+    PPOKFAC.load(tmp_path / "model.zip", env=model.get_env()).learn(64)
+    ACKTR("MlpPolicy", "Pendulum-v1", n_steps=16, ent_coef=np.float32(0.01), vf_coef=np.float64(0.5)).learn(16)
+    with pytest.raises(ValueError, match="PPOKFAC: invalid n_epochs=True; allowed: an int >= 1"):
+        PPOKFAC("MlpPolicy", "Pendulum-v1", n_epochs=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
 import pathlib
 import sys
 from collections.abc import Iterable, Mapping
@@ -28,7 +29,7 @@ def caller_level() -> int:
 
 def check_learning_rate(algorithm: str, learning_rate: Any) -> float:
     """The initial learning rate, checked: a finite float > 0, or a schedule starting at one."""
-    if not (isinstance(learning_rate, (int, float)) or callable(learning_rate)):
+    if not (finite(learning_rate) or callable(learning_rate)):
         check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
     if callable(learning_rate):
         initial = learning_rate(1.0)
@@ -62,7 +63,13 @@ def known_keys(algorithm: str, name: str, kwargs: Any, allowed: Iterable[str], l
 
 
 def finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    """A finite real number, NumPy's scalars included (as SB3 takes them), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def integer(value: Any) -> bool:
+    """An integer, NumPy's included, not a bool."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def check(algorithm: str, name: str, value: Any, ok: bool, allowed: str) -> None:

@@ -145,7 +145,7 @@ def make_critic_optimizer(
     if fit == "kfac":
         return KFACOptimizer(policy, lr=learning_rate, params=params, distributed=data_parallel, **kfac_kwargs)
     # SB3's PPO uses Adam with eps 1e-5 (its policies' default optimizer_kwargs)
-    return torch.optim.Adam(params, lr=learning_rate, eps=1e-5)
+    return torch.optim.Adam(params, lr=float(learning_rate), eps=1e-5)
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, expl
 from torch import Tensor
 
 from sb3_kfac.common.callbacks import KLAdaptiveLR, VecNormalizeGuard, callbacks_first
-from sb3_kfac.common.checks import caller_level, check, check_learning_rate, finite, known_keys
+from sb3_kfac.common.checks import caller_level, check, check_learning_rate, finite, integer, known_keys
 from sb3_kfac.common.critic import (
     CRITIC_FIT_DEFAULTS,
     CRITIC_FITS,
@@ -346,11 +346,11 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         if self.critic_batch_size is None:
             self.critic_batch_size = default_batch
         lr, epochs, batch = self.critic_learning_rate, self.n_critic_epochs, self.critic_batch_size
-        ok_lr = isinstance(lr, (int, float)) and math.isfinite(lr) and lr > 0
+        ok_lr = finite(lr) and lr > 0
         check(algorithm, "critic_learning_rate", lr, ok_lr, "a finite float > 0 (None: the fit's default)")
-        ok_epochs = isinstance(epochs, int) and epochs >= 1
+        ok_epochs = integer(epochs) and epochs >= 1
         check(algorithm, "n_critic_epochs", epochs, ok_epochs, "an int >= 1 (None: the fit's default)")
-        ok_batch = batch is None or (isinstance(batch, int) and batch >= 2)
+        ok_batch = batch is None or (integer(batch) and batch >= 2)
         check(algorithm, "critic_batch_size", batch, ok_batch, "an int >= 2 (None: the fit's default)")
 
     def _setup_model(self) -> None:
@@ -556,7 +556,7 @@ class KFACAlgorithm(OnPolicyAlgorithm):
                 self._resolve_critic(algorithm)  # None: the fit's default; checked as by the constructor
                 warn_changed(algorithm, "settings", saved, {"critic_learning_rate": self.critic_learning_rate})
                 for group in self.critic_optimizer.param_groups:
-                    group["lr"] = self.critic_learning_rate
+                    group["lr"] = float(self.critic_learning_rate)
         if "adaptive_lr_kwargs" in given:
             allowed = set(inspect.signature(KLAdaptiveLR.__init__).parameters) - {"self", "verbose"}
             changes = known_keys(algorithm, "adaptive_lr_kwargs", given["adaptive_lr_kwargs"], allowed)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import numbers
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
@@ -120,13 +121,12 @@ class KFACOptimizer(Optimizer):
         _check("damping", damping, _finite(damping) and damping >= 0, "a finite float >= 0")
         _check("kl_clip", kl_clip, kl_clip is None or (_finite(kl_clip) and kl_clip > 0), "a finite float > 0 or None")
         _check("weight_decay", weight_decay, _finite(weight_decay) and weight_decay >= 0, "a finite float >= 0")
-        _check("inv_update_freq", inv_update_freq, isinstance(inv_update_freq, int) and inv_update_freq >= 1, "an int >= 1")
-        _check("max_dense_dim", max_dense_dim, isinstance(max_dense_dim, int) and max_dense_dim >= 1, "an int >= 1")
+        _check("inv_update_freq", inv_update_freq, _integer(inv_update_freq) and inv_update_freq >= 1, "an int >= 1")
+        _check("max_dense_dim", max_dense_dim, _integer(max_dense_dim) and max_dense_dim >= 1, "an int >= 1")
         _check(
             "float32_eigh_dim",
             float32_eigh_dim,
-            float32_eigh_dim is None
-            or (isinstance(float32_eigh_dim, int) and not isinstance(float32_eigh_dim, bool) and float32_eigh_dim >= 1),
+            float32_eigh_dim is None or (_integer(float32_eigh_dim) and float32_eigh_dim >= 1),
             "an int >= 1 or None",
         )
         _check("dampening", dampening, _finite(dampening) and 0 <= dampening < 1, "a float in [0, 1)")
@@ -154,18 +154,19 @@ class KFACOptimizer(Optimizer):
                 raise ValueError("KFACOptimizer: invalid params: empty; allowed: trainable parameters of `model`")
         if not owned:
             raise ValueError("KFACOptimizer: model has no trainable parameters (allowed: a model with at least one)")
+        # Python numbers, whatever was given (NumPy's scalars): torch.load(weights_only=True) reads no others back
         defaults = dict(
-            lr=lr,
-            momentum=momentum,
-            damping=damping,
-            kl_clip=kl_clip,
-            weight_decay=weight_decay,
-            dampening=dampening,
-            free_damping=free_damping,
+            lr=float(lr),
+            momentum=float(momentum),
+            damping=float(damping),
+            kl_clip=None if kl_clip is None else float(kl_clip),
+            weight_decay=float(weight_decay),
+            dampening=float(dampening),
+            free_damping=None if free_damping is None else float(free_damping),
         )
         super().__init__(owned, defaults)
-        self.stat_decay = stat_decay
-        self.inv_update_freq = inv_update_freq
+        self.stat_decay = float(stat_decay)
+        self.inv_update_freq = int(inv_update_freq)
         self.free_curvature = free_curvature
         self.weight_decay_mode = weight_decay_mode
         self.registration = register(model, max_dense_dim, owned if params is not None else None)
@@ -177,7 +178,7 @@ class KFACOptimizer(Optimizer):
             a = Factor.identity(param.device, param.dtype) if free else Factor(helper.a_dim)
             diagonal = isinstance(helper, FreeParameterHelper) and helper.diagonal
             self.factors[helper.name] = (a, Factor(helper.g_dim, diagonal=diagonal))
-        self.float32_eigh_dim = float32_eigh_dim
+        self.float32_eigh_dim = None if float32_eigh_dim is None else int(float32_eigh_dim)
         self.distributed = distributed
         self._background = BackgroundDecompositions()
         self.eigh_async = eigh_async
@@ -564,7 +565,11 @@ def _all_finite(groups: list[list[Tensor]]) -> list[bool]:
 
 
 def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def _check(name: str, value: Any, ok: bool, allowed: str) -> None:

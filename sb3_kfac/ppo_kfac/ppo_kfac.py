@@ -14,6 +14,7 @@ from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticP
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from torch import Tensor
 
+from sb3_kfac.common.checks import integer
 from sb3_kfac.common.distributed import Distributed
 from sb3_kfac.common.kfac_update import KFACAlgorithm, TrainingLoss, batch_actions
 
@@ -280,9 +281,9 @@ class PPOKFAC(KFACAlgorithm, PPO):
 
 
 def _check_batches(n_epochs: Any, batch_size: Any, normalize_advantage: bool, warn: bool) -> None:
-    if not isinstance(n_epochs, int) or n_epochs < 1:
+    if not integer(n_epochs) or n_epochs < 1:
         raise ValueError(f"PPOKFAC: invalid n_epochs={n_epochs!r}; allowed: an int >= 1")
-    if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
+    if batch_size is not None and (not integer(batch_size) or batch_size < 1):
         raise ValueError(
             f"PPOKFAC: invalid batch_size={batch_size!r}; allowed: None (the whole batch), an int >= 2, or 1 with "
             "normalize_advantage=False"
