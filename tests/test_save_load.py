@@ -390,6 +390,27 @@ def test_a_save_that_dies_midway_leaves_the_previous_file_whole(tmp_path, monkey
     PPOKFAC.load(tmp_path / "model.zip")
 
 
+def test_a_save_through_a_symbolic_link_writes_its_target_and_keeps_its_permissions(tmp_path):
+    import os
+    import stat
+
+    from stable_baselines3 import PPO
+
+    for algo, kwargs in ((PPO, dict(batch_size=64)), (PPOKFAC, {})):  # SB3 first: the behaviour to match
+        folder = tmp_path / algo.__name__
+        folder.mkdir()
+        model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **kwargs)
+        model.save(folder / "real.zip")
+        os.chmod(folder / "real.zip", 0o600)
+        (folder / "link.zip").symlink_to("real.zip")
+        model.learn(64)
+        model.save(folder / "link.zip")
+        assert (folder / "link.zip").is_symlink() and os.readlink(folder / "link.zip") == "real.zip"
+        assert stat.S_IMODE((folder / "real.zip").stat().st_mode) == 0o600
+        assert sorted(p.name for p in folder.iterdir()) == ["link.zip", "real.zip"]
+        assert_same_tensors(algo.load(folder / "real.zip").policy.state_dict(), model.policy.state_dict())
+
+
 @pytest.mark.parametrize("kept", [0.5, 0.99])
 @pytest.mark.fault(
     family="saves",

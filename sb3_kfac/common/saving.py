@@ -7,6 +7,7 @@ import io
 import json
 import os
 import pathlib
+import shutil
 import types
 import warnings
 import zipfile
@@ -106,17 +107,21 @@ def saved_settings(path: Any) -> set[str]:
 
 def atomic_write(path: str | pathlib.Path | io.BufferedIOBase, write: Callable[[Any], None]) -> None:
     """``write`` to a temporary file beside ``path`` (named as SB3 names it: ``.zip`` added without a suffix),
-    then rename it into place; a file object is written directly."""
+    then rename it into place; a file object is written directly. As SB3's write in place would, a symbolic link is
+    written through (the link stays) and an existing file keeps its permissions."""
     if not isinstance(path, (str, pathlib.Path)):
         write(path)
         return
     target = pathlib.Path(path)
     if target.suffix == "":
         target = pathlib.Path(f"{target}.zip")
+    target = pathlib.Path(os.path.realpath(target))
     target.parent.mkdir(parents=True, exist_ok=True)
     temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
         write(temporary)
+        if target.exists():
+            shutil.copymode(target, temporary)
         os.replace(temporary, target)
     finally:
         temporary.unlink(missing_ok=True)
