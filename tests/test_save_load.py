@@ -242,6 +242,28 @@ def test_settings_given_to_load_take_effect_and_are_what_the_model_reports_and_s
     assert again.kfac_kwargs == changed.kfac_kwargs and again.policy.optimizer.param_groups[0]["damping"] == 0.2
 
 
+@pytest.mark.parametrize("algo, sb3_class", [(PPOKFAC, "PPO"), (ACKTR, "A2C")])
+def test_rl_zoo3_s_enjoy_objects_load_quietly_and_freeze_the_policy_as_in_sb3(algo, sb3_class, tmp_path):
+    import stable_baselines3
+
+    # what rl_zoo3.enjoy and record_video give every model they load
+    frozen = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    for cls in (getattr(stable_baselines3, sb3_class), algo):  # SB3 first: the behaviour to match
+        kwargs = dict(batch_size=64) if cls.__name__ == "PPO" else {}
+        model = cls("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, **kwargs).learn(64)
+        model.save(tmp_path / f"{cls.__name__}.zip")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loaded = cls.load(tmp_path / f"{cls.__name__}.zip", env=model.get_env(), custom_objects=frozen)
+        # the actor does not move (a critic fitted apart keeps its own rate: learning_rate is the policy's)
+        actor_before = {k: v.clone() for k, v in loaded.policy.state_dict().items() if "value" not in k}
+        loaded.learn(128)
+        assert loaded.learning_rate == 0.0 and loaded.policy.optimizer.param_groups[0]["lr"] == 0.0
+        assert_same_tensors({k: v for k, v in loaded.policy.state_dict().items() if "value" not in k}, actor_before)
+    with pytest.warns(UserWarning, match=r"settings given here replace the saved ones: learning_rate 0.01 \(saved: "):
+        algo.load(tmp_path / f"{algo.__name__}.zip", learning_rate=0.01)  # as rl-zoo3's -i with another entry's rate
+
+
 def test_the_saved_schedule_given_again_to_load_resumes_the_adapted_rate(tmp_path):
     with pytest.warns(UserWarning, match="only its initial value"):
         model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, learning_rate=LinearSchedule(0.03, 0.0, 1.0))

@@ -120,6 +120,8 @@ class KLAdaptiveLR(BaseCallback):
             return
         optimizer = self.model.policy.optimizer
         lr = optimizer.param_groups[0]["lr"]
+        if lr == 0:  # a model loaded not to learn (rl-zoo3's enjoy gives 0): the bounds would set it learning again
+            return
         # SB3 keeps the progress its schedules read in a private attribute; it has no public accessor
         progress = self.model._current_progress_remaining
         new_lr = self.adapted(lr, kl, progress)

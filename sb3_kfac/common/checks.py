@@ -27,17 +27,22 @@ def caller_level() -> int:
     return level
 
 
-def check_learning_rate(algorithm: str, learning_rate: Any) -> float:
-    """The initial learning rate, checked: a finite float > 0, or a schedule starting at one."""
+def check_learning_rate(algorithm: str, learning_rate: Any, frozen: bool = False) -> float:
+    """The initial learning rate, checked: a finite float > 0, or a schedule starting at one.
+
+    :param frozen: also allow 0 (a loaded model that is not to learn: rl-zoo3's enjoy loads with a rate of 0)
+    """
+    bound = ">= 0" if frozen else "> 0"
     if not (finite(learning_rate) or callable(learning_rate)):
-        check(algorithm, "learning_rate", learning_rate, False, "a finite float > 0 or a schedule")
+        check(algorithm, "learning_rate", learning_rate, False, f"a finite float {bound} or a schedule")
     if callable(learning_rate):
         initial = learning_rate(1.0)
-        ok = finite(initial) and initial > 0
-        check(algorithm, "learning_rate", f"a schedule starting at {initial}", ok, "a schedule starting at a finite value > 0")
+        ok = finite(initial) and (initial >= 0 if frozen else initial > 0)
+        allowed = f"a schedule starting at a finite value {bound}"
+        check(algorithm, "learning_rate", f"a schedule starting at {initial}", ok, allowed)
         return float(initial)
-    ok = finite(learning_rate) and learning_rate > 0
-    check(algorithm, "learning_rate", learning_rate, ok, "a finite float > 0 (or a schedule)")
+    ok = finite(learning_rate) and (learning_rate >= 0 if frozen else learning_rate > 0)
+    check(algorithm, "learning_rate", learning_rate, ok, f"a finite float {bound} (or a schedule)")
     return float(learning_rate)
 
 

@@ -508,7 +508,8 @@ class KFACAlgorithm(OnPolicyAlgorithm):
         # restored optimizers running the saved settings
         custom_objects = dict(custom_objects or {})
         given = {key: custom_objects.pop(key) for key in LOAD_OVERRIDES if key in custom_objects}
-        given.update({key: kwargs.pop(key) for key in LOAD_OVERRIDES if key in kwargs})
+        told = {key: kwargs.pop(key) for key in LOAD_OVERRIDES if key in kwargs}
+        given.update(told)
         with warnings.catch_warnings():
             # a saved value that cannot be unpickled here is replaced by the one given, as SB3's custom_objects does
             for key in given:
@@ -533,16 +534,24 @@ class KFACAlgorithm(OnPolicyAlgorithm):
             if isinstance(optimizer, KFACOptimizer) and isinstance(saved, dict):
                 missing = {key: optimizer_setting(optimizer, key) for key in NEWER_SETTINGS if key not in saved}
                 setattr(model, name, {**saved, **missing})
-        model._apply_loaded_settings(given)
+        model._apply_loaded_settings(given, quiet="learning_rate" not in told)
         return model
 
-    def _apply_loaded_settings(self, given: dict[str, Any]) -> None:
+    def _apply_loaded_settings(self, given: dict[str, Any], quiet: bool = False) -> None:
+        """Write the settings given to ``load`` into the model and its optimizers.
+
+        :param quiet: say nothing of a replaced learning rate (given in ``custom_objects`` alone, as rl-zoo3's enjoy
+            gives 0 to every model it loads)
+        """
         algorithm = type(self).__name__
         # the saved initial rate given again (rl-zoo3's -i passes the whole entry): the adapted one is resumed
         if "learning_rate" in given and not same_rate(given["learning_rate"], self.learning_rate):
+            initial = check_learning_rate(algorithm, given["learning_rate"], frozen=True)
+            if not quiet:
+                saved, new = {"learning_rate": self.learning_rate}, {"learning_rate": given["learning_rate"]}
+                warn_changed(algorithm, "settings", saved, new)
             self.learning_rate = given["learning_rate"]
             self._setup_lr_schedule()
-            initial = check_learning_rate(algorithm, self.learning_rate)
             for group in self.policy.optimizer.param_groups:
                 group["lr"] = initial
         if "critic_learning_rate" in given:
