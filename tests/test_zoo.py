@@ -178,6 +178,7 @@ def test_every_yaml_entry_builds_its_model_and_env(algo, key, tmp_path):
         else:
             assert hidden == ([256, 256] if key.startswith("Humanoid") else [64, 64])
             assert model.observation_space.shape == gym.spec(env_id).make().observation_space.shape
+        model.predict(model.env.reset())  # the wrappers run (Atari's frame warping needs OpenCV, in the atari extra)
     finally:
         model.env.close()
 
