@@ -409,3 +409,10 @@ def test_a_trust_region_annealed_in_the_yaml_is_sb3_s_linear_schedule(tmp_path):
     conf = _conf(tmp_path, "Pendulum-v1", n_timesteps=128, n_steps=64, adaptive_lr_kwargs={"delta": "cos_0.02"})
     with pytest.raises(ValueError, match=r"invalid adaptive_lr_kwargs delta 'cos_0.02'; allowed: a number, or 'lin_<start>'"):
         _manager("ppokfac", "Pendulum-v1", tmp_path, config=str(conf)).setup_experiment()
+
+
+@pytest.mark.parametrize("flag", ["-h", "--help"])
+def test_help_prints_the_usage_and_succeeds(flag, capsys):
+    main([flag])  # no SystemExit: a help request is no error
+    out = capsys.readouterr().out
+    assert out.startswith("usage: sb3-kfac {train,enjoy}") and "`sb3-kfac train --help` lists every option" in out

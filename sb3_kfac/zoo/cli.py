@@ -35,6 +35,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     :param argv: the arguments after the program name (default: ``sys.argv[1:]``)
     """
     args = list(sys.argv[1:] if argv is None else argv)
+    if args and args[0] in ("-h", "--help"):
+        print(USAGE)
+        return
     if not args or args[0] not in VERBS:
         problem = "a command is needed" if not args else f"unknown command {args[0]!r}"
         print(f"sb3-kfac: {problem}; allowed: {sorted(VERBS)}\n{USAGE}", file=sys.stderr)
