@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 from scipy import stats as scipy_stats
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
@@ -481,6 +482,15 @@ def test_the_report_s_sweep_runs_ppokfac_and_acktr_with_the_report_s_settings():
     assert runs and all(r.overrides == report_settings() for r in runs if r.variant == "default")
     delta = [r for r in runs if r.variant == "delta_0.01"]
     assert delta and all(r.overrides == {**report_settings(), "adaptive_lr_kwargs": {"delta": 0.01}} for r in delta)
+
+
+def test_the_ablation_s_base_is_report_settings_so_its_variants_mean_what_they_meant():
+    from sb3_kfac import report_settings
+
+    # a variant names every setting that it changes over this base; anything else comes from the packaged entry,
+    # whose defaults the ablation moves (GAE's λ among them since 0.8.0)
+    for name in ("ablation.yml", "report.yml"):
+        assert yaml.safe_load((BENCHMARKS / "sweeps" / name).read_text())["report"] == report_settings(), name
 
 
 def test_the_distributed_benchmark_counts_every_rank_s_steps(torchrun_lock):

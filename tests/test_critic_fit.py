@@ -334,6 +334,8 @@ def test_report_settings_are_sb3_kfac_0_2_0_s_defaults():
     assert model.policy.optimizer.free_curvature == "exact"
     assert model.kfac_kwargs["free_damping"] is model.policy.optimizer.param_groups[0]["free_damping"] is None
     assert model.kfac_kwargs["kl_clip"] == model.policy.optimizer.param_groups[0]["kl_clip"] == 0.01  # 0.2.0's
+    assert model.gae_lambda == model.rollout_buffer.gae_lambda == 0.95  # 0.2.0's; PPOKFAC's default since 0.8.0: 0.97
+    assert PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64).rollout_buffer.gae_lambda == 0.97
     settings["critic_fit"] = "adam"
     assert report_settings()["critic_fit"] == "joint"  # a new dict each time
 

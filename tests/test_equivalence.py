@@ -12,7 +12,8 @@ def test_acktr_equals_ppokfac_with_one_epoch(env_id, preset):
     # log_std by its exact block in both presets: stepped by its gradient over the damping 0.01 it moves 100x its
     # gradient, and the ratio's rounding (below) with it, beyond any float32 tolerance after 3 updates
     kfac_kwargs = dict(inv_update_freq=1, free_curvature="exact")
-    settings = dict(n_steps=256, seed=3, kfac_kwargs=kfac_kwargs)
+    # GAE's λ given: PPOKFAC's default is 0.97, ACKTR's 0.95
+    settings = dict(n_steps=256, seed=3, kfac_kwargs=kfac_kwargs, gae_lambda=0.95)
     if preset == "report":
         settings = {**report_settings(), **settings}
     else:  # the critic apart by K-FAC in both: ACKTR's "auto" fits it so, PPOKFAC's by Adam

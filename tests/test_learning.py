@@ -4,18 +4,18 @@ Thresholds were set from three seeds (0, 1, 2) with these settings, mean return 
 ``python benchmarks/learning_tests.py --algo ppokfac``, one torch thread as here; 8 environments × 128 steps per
 update in test_reaches_the_return_threshold):
 
-    CartPole-v1          PPOKFAC 40960 steps: 113, 338, 340   ACKTR 40960: 322, 257, 200   PPOSGD 20480: 153, 161, 158
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 327, 281, 290   ACKTR 40960: 165, 52, 50     PPOSGD 20480: 103, 110, 101
+    CartPole-v1          PPOKFAC 40960 steps: 258, 334, 344   ACKTR 40960: 322, 257, 200   PPOSGD 20480: 153, 161, 158
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 312, 239, 348   ACKTR 40960: 165, 52, 50     PPOSGD 20480: 103, 110, 101
 
-PPOKFAC's with the critic fitted by its own K-FAC (0.6.0's default): CartPole-v1 269, 272, 312; InvertedPendulum-v5
-329, 327, 339; and with log_std by its exact block too (0.4.0-0.5.x's default) 321, 361, 299 there.
+PPOKFAC's with GAE's λ 0.95 (0.7.0's default): CartPole-v1 113, 338, 340; InvertedPendulum-v5 327, 281, 290; with the
+critic fitted by its own K-FAC too (0.6.0's default): CartPole-v1 269, 272, 312; InvertedPendulum-v5 329, 327, 339;
+and with log_std by its exact block too (0.4.0-0.5.x's default) 321, 361, 299 there.
 
 With report_settings() (sb3_kfac 0.2.0's defaults): CartPole-v1 PPOKFAC 191, 213, 262, ACKTR 134, 179, 184;
 InvertedPendulum-v5 PPOKFAC 202, 207, 212, ACKTR 132, 113, 139. Random play scores about 22 and 8. A seed's
 return moves with float rounding (a torch thread count, a change of memory layout), so the thresholds sit at about
-0.75 of the lowest seed's return, or higher where every seed clears more. On CartPole-v1 PPOKFAC's seed 0 (113)
-learns more slowly at this budget than report_settings() on every seed, so its threshold (85) only says that it
-learns; on InvertedPendulum-v5 its threshold stays above what report_settings() reach on all three. ACKTR's
+0.75 of the lowest seed's return, or higher where every seed clears more. On InvertedPendulum-v5 PPOKFAC's threshold
+stays above what report_settings() reach on all three seeds (215: 0.9 of its lowest seed). ACKTR's
 defaults learn InvertedPendulum-v5 more slowly at this budget than report_settings() on two seeds of three, so its
 threshold (38) only says that it learns.
 """
@@ -35,10 +35,10 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
 @pytest.mark.parametrize(
     "algo, env_id, budget, threshold",
     [
-        (PPOKFAC, "CartPole-v1", 40960, 85),
+        (PPOKFAC, "CartPole-v1", 40960, 190),
         (ACKTR, "CartPole-v1", 40960, 150),
         (PPOSGD, "CartPole-v1", 20480, 115),
-        (PPOKFAC, "InvertedPendulum-v5", 40960, 245),
+        (PPOKFAC, "InvertedPendulum-v5", 40960, 215),
         (ACKTR, "InvertedPendulum-v5", 40960, 38),
         (PPOSGD, "InvertedPendulum-v5", 20480, 75),
     ],
@@ -72,7 +72,8 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
 
     Seeds 0, 1, 2, evaluation return (100 is perfect): discrete: PPOKFAC 100, 100, 100; ACKTR 100, 100, 100, at
     the defaults and with report_settings() (SB3's PPO and A2C at their defaults: 100 each). Box, 256 steps per
-    update: PPOKFAC 96.1, 100, 100 (the critic fitted by Adam, the default since 0.7.0; 100, 100, 100 by its own
+    update: PPOKFAC 100, 100, 100 (GAE's λ 0.97, the default since 0.8.0; 96.1, 100, 100 at λ 0.95 with the critic
+    fitted by Adam, the default since 0.7.0; 100, 100, 100 by its own
     K-FAC, log_std stepped by its own damping 0.2, the default since 0.6.0; 80.8, 80.6, 86.5
     by its exact block; 100, 100, 95.9 stepped by the damping 0.01; 72–85 with report_settings()); ACKTR 98.5, 52.1,
     56.0 (log_std by its exact block, its default since 0.5.0; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
@@ -91,10 +92,10 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
 def test_learns_cartpole_at_short_settings(algo, threshold):
     """CartPole-v1, 256 steps per update, 10k steps, mean training return of the last 100 episodes.
 
-    Seeds 0, 1, 2: PPOKFAC 115.4, 97.7, 117.0 (the critic fitted by its own K-FAC, 0.6.0's default: 143.7, 104.3,
-    109.3); ACKTR 94.6, 108.3, 98.3. With report_settings() (0.2.0's defaults):
-    PPOKFAC 89.7, 73.5, 89.2; ACKTR 67.8, 62.0, 76.4. SB3's PPO with 256 steps per update: 98.6, 98.7, 95.2; A2C at
-    its defaults: 126.6, 66.8, 94.6.
+    Seeds 0, 1, 2: PPOKFAC 103.6, 99.3, 107.9 (GAE's λ 0.95, 0.7.0's default: 115.4, 97.7, 117.0; with the critic
+    fitted by its own K-FAC too, 0.6.0's default: 143.7, 104.3, 109.3); ACKTR 94.6, 108.3, 98.3. With
+    report_settings() (0.2.0's defaults): PPOKFAC 89.7, 73.5, 89.2; ACKTR 67.8, 62.0, 76.4. SB3's PPO with 256 steps
+    per update: 98.6, 98.7, 95.2; A2C at its defaults: 126.6, 66.8, 94.6.
     """
     model = algo("MlpPolicy", "CartPole-v1", n_steps=256, seed=0).learn(10_000)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
@@ -105,16 +106,17 @@ def test_learns_pendulum_at_short_settings():
     """Pendulum-v1, 4 environments × 512 steps per update, γ 0.9, VecNormalize, 100k steps: the mean training return
     of the last 100 episodes (random play: −1208 over 100 episodes).
 
-    Seeds 0, 1, 2, one torch thread: PPOKFAC −271.3, −412.8, −558.2 (the critic fitted by Adam, the default since
-    0.7.0); with the critic fitted by its own K-FAC −929.0, −668.8, −501.5 (log_std stepped by its own damping 0.2,
-    0.6.0's default; seed 0's std is 0.68 at 20k steps and η 0.003 from 40k to 60k, where the exact block's are
-    0.97 and 0.006-0.009); with log_std by its exact block (0.4.0-0.5.x's default) −553.3, −359.4, −245.1. SB3's PPO with
-    rl-zoo3's Pendulum-v1 settings but no gSDE (4 × 1024 steps, 10 epochs of 64, learning rate 1e-3, γ 0.9, GAE λ
-    0.95): −178.3, −206.8, −530.5; with gSDE, seed 0: −408.2. A2C (8 environments, gSDE, γ 0.9) is at −1143.2 on
-    seed 0 after 100k steps: it has no short Pendulum setting here.
+    Seeds 0, 1, 2, one torch thread: PPOKFAC −274.2, −475.4, −373.3 (GAE's λ 0.97, the default since 0.8.0);
+    at λ 0.95 −271.3, −412.8, −558.2 (the critic fitted by Adam, 0.7.0's default); with the critic fitted by its
+    own K-FAC −929.0, −668.8, −501.5 (log_std stepped by its own damping 0.2, 0.6.0's default; seed 0's std is 0.68
+    at 20k steps and η 0.003 from 40k to 60k, where the exact block's are 0.97 and 0.006-0.009); with log_std by its
+    exact block (0.4.0-0.5.x's default) −553.3, −359.4, −245.1. SB3's PPO with rl-zoo3's Pendulum-v1 settings but
+    no gSDE (4 × 1024 steps, 10 epochs of 64, learning rate 1e-3, γ 0.9, GAE λ 0.95): −178.3, −206.8, −530.5; with
+    gSDE, seed 0: −408.2. A2C (8 environments, gSDE, γ 0.9) is at −1143.2 on seed 0 after 100k steps: it has no
+    short Pendulum setting here.
     The threshold sits at about 0.75 of the way from random play to the lowest seed.
     """
     env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=4, seed=0))
     model = PPOKFAC("MlpPolicy", env, n_steps=512, gamma=0.9, seed=0).learn(100_000)
     mean_return = np.mean([episode["r"] for episode in model.ep_info_buffer])
-    assert mean_return >= -720, f"PPOKFAC on Pendulum-v1: {mean_return:.1f} < -720"
+    assert mean_return >= -660, f"PPOKFAC on Pendulum-v1: {mean_return:.1f} < -660"

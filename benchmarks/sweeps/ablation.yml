@@ -14,6 +14,7 @@ report: &report
   critic_fit: joint
   adaptive_lr_kwargs: {delta: 0.002}
   kfac_kwargs: {free_curvature: exact, kl_clip: 0.01}
+  gae_lambda: 0.95
 groups:
   # the combination that the issue's two-seed check found level with PPOSGD, with either critic
   screen_combined:

@@ -13,6 +13,7 @@
   n_critic_epochs: 5
   adaptive_lr_kwargs: {delta: 0.01}
   kfac_kwargs: {free_curvature: exact, kl_clip: 0.01}
+  gae_lambda: 0.95
 groups:
   critic:
     algos: [pposgd, ppokfac]

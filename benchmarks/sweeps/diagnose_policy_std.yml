@@ -12,6 +12,7 @@
   n_critic_epochs: 5
   adaptive_lr_kwargs: {delta: 0.01}
   kfac_kwargs: {free_curvature: damping, kl_clip: 0.01}
+  gae_lambda: 0.95
 groups:
   diag:
     algos: [ppokfac, pposgd]

@@ -21,6 +21,7 @@
   n_critic_epochs: 5
   adaptive_lr_kwargs: {delta: 0.01}
   kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.01}
+  gae_lambda: 0.95
 groups:
   reacher_critic:
     algos: [ppokfac]

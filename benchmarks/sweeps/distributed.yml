@@ -18,6 +18,7 @@ defaults_0_7: &defaults_0_7
   critic_learning_rate: 0.003
   adaptive_lr_kwargs: {delta: 0.01}
   kfac_kwargs: {free_curvature: damping, kl_clip: 0.01, free_damping: 0.2}
+  gae_lambda: 0.95
 groups:
   equal_steps_ppokfac:
     algos: [ppokfac]

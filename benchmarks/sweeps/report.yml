@@ -10,6 +10,7 @@ report: &report
   critic_fit: joint
   adaptive_lr_kwargs: {delta: 0.002}
   kfac_kwargs: {free_curvature: exact, kl_clip: 0.01}
+  gae_lambda: 0.95
 groups:
   # 1. sample complexity: PPOKFAC, PPOSGD and ACKTR, 3 seeds first
   sample_complexity:

@@ -27,8 +27,8 @@ class PPOKFAC(KFACAlgorithm, PPO):
     Every keyword of SB3's :class:`~stable_baselines3.PPO` is accepted with its meaning; the defaults are the
     report's (2048 samples per update, the whole batch per K-FAC step, 2 epochs, η₀ = 0.03) except where the
     ablation chose otherwise (δ = 0.01, the critic fitted apart, ``MlpPolicy``'s ``log_std`` stepped by its gradient
-    over a damping of its own, 0.2; the report's are :func:`~sb3_kfac.report_settings`, with ``log_std`` by its exact
-    Fisher block, as the report describes it; its code steps it by the damping 0.01).
+    over a damping of its own, 0.2, GAE's λ 0.97; the report's are :func:`~sb3_kfac.report_settings`, with
+    ``log_std`` by its exact Fisher block, as the report describes it; its code steps it by the damping 0.01).
     Each K-FAC step records the true Fisher from actions sampled from the current policy plus the critic's
     Gauss-Newton term (``vf_fisher_coef``), then preconditions the gradient of PPO's loss.
 
@@ -40,7 +40,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
     :param batch_size: samples per K-FAC step; None (the default) takes the whole batch, as the report does
     :param n_epochs: passes over the batch per update (≥ 1); one pass is ACKTR
     :param gamma: discount factor
-    :param gae_lambda: GAE λ
+    :param gae_lambda: GAE λ (0.97, the report's code's; SB3's PPO and sb3_kfac before 0.8.0: 0.95)
     :param clip_range: PPO's clipping parameter ε (a constant or a schedule)
     :param clip_range_vf: clipping of the value function's change (None: no clipping), as in SB3's PPO
     :param normalize_advantage: normalize the advantages of each batch
@@ -121,7 +121,7 @@ class PPOKFAC(KFACAlgorithm, PPO):
         batch_size: int | None = None,
         n_epochs: int = 2,
         gamma: float = 0.99,
-        gae_lambda: float = 0.95,
+        gae_lambda: float = 0.97,
         clip_range: float | Schedule = 0.2,
         clip_range_vf: float | Schedule | None = None,
         normalize_advantage: bool = True,

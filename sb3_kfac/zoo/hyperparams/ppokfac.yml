@@ -5,9 +5,9 @@
 # learning rate 0.03 adapted by the KL rule; with PPOKFAC's defaults where the ablation (docs/ablation.md) chose
 # them over the report's: the critic fitted apart by Adam (5 epochs of 512 at 3e-3 per batch) and delta 0.01 (the
 # report's: 0.002; kfac_kwargs' kl_clip 0.01, the report's code's); log_std stepped by its gradient over a damping of
-# its own, 0.2 (the report describes its exact Fisher block; its code steps it over the damping 0.01). The report's
-# exact settings: add
-#   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
+# its own, 0.2 (the report describes its exact Fisher block; its code steps it over the damping 0.01); GAE's λ 0.97
+# (the report's code's; sb3_kfac 0.2.0-0.7.x and SB3's PPO: 0.95). The report's exact settings (sb3_kfac 0.2.0's): add
+#   -params gae_lambda:0.95 critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
 # K-FAC itself (kfac_kwargs) otherwise keeps the report's code's settings (momentum 0.9, stat_decay 0.99, damping
 # 1e-2, weight_decay 3e-4, eigenbases every 2 steps). Observations and rewards are normalized (VecNormalize). The
 # -v4 and -v5 ids share one entry through YAML anchors.
@@ -21,7 +21,7 @@ HalfCheetah-v5: &mujoco-defaults
   batch_size: null  # the whole batch per K-FAC step
   n_epochs: 2
   gamma: 0.99
-  gae_lambda: 0.95
+  gae_lambda: 0.97
   clip_range: 0.2
   ent_coef: 0.0
   learning_rate: 0.03  # the initial value; adapted from the KL after each update
@@ -51,7 +51,7 @@ Humanoid-v5: &humanoid
 Humanoid-v4: *humanoid
 
 # Classic control: settings checked here (docs/zoo.md gives the runs), not the report's; the critic, delta and
-# log_std as those runs had them (sb3_kfac 0.2.0's defaults), until they are measured with the new ones.
+# log_std and GAE's λ as those runs had them (sb3_kfac 0.2.0's defaults), until they are measured with the new ones.
 CartPole-v1:
   n_envs: 1
   policy: 'MlpPolicy'
@@ -59,6 +59,7 @@ CartPole-v1:
   n_steps: 1024
   batch_size: null
   n_epochs: 2
+  gae_lambda: 0.95
   learning_rate: 0.03
   adaptive_lr_kwargs:
     delta: 0.002
@@ -100,6 +101,7 @@ atari:
   n_steps: 32
   batch_size: null
   n_epochs: 2
+  gae_lambda: 0.95
   clip_range: 0.1
   ent_coef: 0.01
   vf_coef: 0.5
