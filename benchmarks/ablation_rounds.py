@@ -671,6 +671,51 @@ TWELFTH_ROUND = Round(
     ),
     facts=_hopper_late_gap,
 )
+# 0.8.0's defaults: the twelfth round's choice, chosen at 1M steps by the rule between the stages over 0.7.0's
+DEFAULTS_0_8 = ("ppokfac", "adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97")
+
+
+def _late_gap_0_8(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
+    """Hopper's and Reacher's mean returns at 500k and at 1M steps of 0.8.0's defaults against PPOSGD's (1M-step runs,
+    every seed they have), where the defaults trail late."""
+    facts = {}
+    for env, name in (("Hopper-v5", "hopper"), ("Reacher-v5", "reacher")):
+        found = [settings.get((*setting, env)) for setting in (DEFAULTS_0_8, PPOSGD)]
+        runs = [r for r in found if r is not None]
+        if len(runs) < len(found):
+            return {key: "(no runs)" for key in ("hopper", "reacher")}
+        facts[name] = "; ".join(
+            f"R@{label} " + " against ".join(fmt(float(at(r, step).mean())) for r in runs)
+            for step, label in ((500_000, "500k"), (FINAL_BUDGET, "1M"))
+        )
+    return facts
+
+
+THIRTEENTH_ROUND = Round(
+    "screen_annealed_delta_0_8",
+    "thirteenth",
+    DEFAULTS_0_8,
+    "0.8.0 defaults",
+    "the trust region annealed over the run, over 0.8.0's defaults",
+    (
+        "0.8.0's defaults (`adam_critic_5x512+delta_0.01+free_damping_0.2+gae_lambda_0.97`) end the run behind PPOSGD in",
+        "the mean on Hopper ({hopper}, PPOKFAC against PPOSGD) and Reacher ({reacher}). PPOSGD anneals its learning rate",
+        "linearly to 0 over the run (`lin_3e-4`); PPOKFAC holds each update's KL near a constant δ to the end. The fifth",
+        "round set out to test an annealed δ over 0.4.0's defaults and was not run: the rounds after it changed the",
+        "defaults it was set against. The change (`benchmarks/sweeps/ablation.yml`, group `screen_annealed_delta_0_8`):",
+        "δ annealed linearly from 0.02 to 0 over the run (`KLAdaptiveLR`'s `delta: lin_0.02`: on average the defaults'",
+        "0.01), with `kl_clip` at the defaults' 0.01, so that no K-FAC step is longer than the defaults' allow early in",
+        "the run, `adam_critic_5x512+delta_lin_0.02+free_damping_0.2+gae_lambda_0.97`. An annealed δ depends on the",
+        "run's length, so this round runs at 1M steps, not at the screen's 500k.",
+        "",
+        "It is tested against 0.8.0's defaults' 1M-step runs (the twelfth round's stage, every seed they have), a family",
+        "of its own. **The rule** (fixed before the round's runs): the change goes on to seeds 3 and 4 (the 1M-step,",
+        "5-seed stage) if its mean over the three environments of ΔAUC / |PPOSGD's AUC| is above 0; otherwise it does",
+        "not. δ changes the steps' length, not their work: no bound on `train()` is needed.",
+    ),
+    facts=_late_gap_0_8,
+    budget=FINAL_BUDGET,
+)
 ROUNDS = (
     THIRD_ROUND,
     FOURTH_ROUND,
@@ -682,6 +727,7 @@ ROUNDS = (
     TENTH_ROUND,
     ELEVENTH_ROUND,
     TWELFTH_ROUND,
+    THIRTEENTH_ROUND,
 )
 
 

@@ -13,6 +13,7 @@ from ablation_rounds import (
     DEFAULTS_0_4,
     DEFAULTS_0_6,
     DEFAULTS_0_7,
+    DEFAULTS_0_8,
     ENVS,
     FINAL_CHECKPOINTS,
     FINAL_SEEDS,
@@ -32,7 +33,7 @@ def label(runs: Runs) -> str:
         return "PPOKFAC 0.2.0 defaults"
     if (runs.algo, runs.variant) == PPOSGD:
         return "PPOSGD"
-    released = {DEFAULTS_0_4: "0.4.0", DEFAULTS_0_6: "0.6.0", DEFAULTS_0_7: "0.7.0"}
+    released = {DEFAULTS_0_4: "0.4.0", DEFAULTS_0_6: "0.6.0", DEFAULTS_0_7: "0.7.0", DEFAULTS_0_8: "0.8.0"}
     if (runs.algo, runs.variant) in released:
         return f"PPOKFAC {released[runs.algo, runs.variant]} defaults ({runs.variant})"
     return runs.variant if runs.algo == "ppokfac" else f"{runs.algo} {runs.variant}"

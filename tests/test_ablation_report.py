@@ -890,6 +890,40 @@ def test_the_twelfth_round_changes_only_gae_lambda_over_the_runs_of_its_baseline
     assert set(baseline) <= set(change)
 
 
+def test_the_thirteenth_round_anneals_only_delta_over_the_twelfth_stage_s_choice_at_the_length_of_its_runs():
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    stage, screen = groups[rounds.TWELFTH_STAGE.group], groups[rounds.THIRTEENTH_ROUND.group]
+    assert rounds.THIRTEENTH_ROUND.baseline == rounds.DEFAULTS_0_8 == ("ppokfac", next(iter(stage["variants"])))
+    baseline = stage["variants"][rounds.DEFAULTS_0_8[1]]
+    (change,) = screen["variants"].values()
+    assert screen["base"] == stage["base"] and screen["algos"] == stage["algos"] == ["ppokfac"]
+    assert set(screen["envs"]) == set(stage["envs"]) and set(screen["seeds"]) < set(stage["seeds"])
+    # a schedule of the run's remaining progress: the round's runs are as long as the baseline's, which it reads
+    assert screen["n_timesteps"] == stage["n_timesteps"] == rounds.THIRTEENTH_ROUND.budget == rounds.FINAL_BUDGET
+    changed = {key: value for key, value in change.items() if baseline.get(key) != value}
+    kfac_kwargs = {**baseline["kfac_kwargs"], "kl_clip": 0.01}  # the defaults' clip, written out
+    assert changed == {"adaptive_lr_kwargs": {"delta": "lin_0.02"}, "kfac_kwargs": kfac_kwargs}
+    assert set(baseline) <= set(change)
+
+
+def test_the_thirteenth_round_quotes_the_late_gaps_of_0_8_0_s_defaults(tmp_path):
+    results = tmp_path / "runs"
+    results.mkdir()
+    for (algo, variant), level in ((rounds.DEFAULTS_0_8, 2000.0), (rounds.PPOSGD, 2500.0)):
+        for env, scale in (("Hopper-v5", 1.0), ("Reacher-v5", -0.002)):
+            for seed in range(5):
+                write_run(results, algo, variant, env, seed, 1_000_000, scale * (level + seed))
+    settings = ablation.load(results, 1_000_000)
+    facts = rounds.THIRTEENTH_ROUND.facts(settings)
+    assert facts == {
+        # write_run's curves rise linearly to their level at 1M
+        "hopper": "R@500k 1001 against 1251; R@1M 2002 against 2502",
+        "reacher": "R@500k -2.0 against -2.5; R@1M -4.0 against -5.0",
+    }
+    del settings[(*rounds.PPOSGD, "Reacher-v5")]
+    assert set(rounds.THIRTEENTH_ROUND.facts(settings).values()) == {"(no runs)"}
+
+
 def test_acktr_s_code_settings_rule_comes_after_the_adam_critic_rule_and_keeps_its_choice_where_behind(tmp_path):
     results = tmp_path / "runs"
     results.mkdir()

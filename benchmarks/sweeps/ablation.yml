@@ -454,6 +454,25 @@ groups:
         adaptive_lr_kwargs: {delta: 0.01}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2}
         gae_lambda: 0.97
+  # The thirteenth round: delta annealed linearly from 0.02 to 0 over the run, kl_clip staying at 0.01, over 0.8.0's
+  # defaults (the twelfth round's choice; docs/ablation.md, "The thirteenth round"). An annealed delta depends on the run's
+  # length: tested at 1M steps against the twelfth round's stage; the rule, fixed before the round's runs, in
+  # benchmarks/ablation_rounds.py. Hopper first: the environment it trails most on.
+  screen_annealed_delta_0_8:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, Reacher-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_lin_0.02+free_damping_0.2+gae_lambda_0.97:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: lin_0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.01}
+        gae_lambda: 0.97
   # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
   # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
   # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
