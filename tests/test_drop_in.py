@@ -3,10 +3,14 @@
 import inspect
 import warnings
 
+import numpy as np
 import pytest
 import torch
 from stable_baselines3 import A2C, PPO
+from stable_baselines3.common.envs import IdentityEnvBox, IdentityEnvMultiDiscrete
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_kfac import ACKTR, PPOKFAC, PPOSGD
 
@@ -121,3 +125,22 @@ def test_numpy_scalars_are_taken_as_sb3_takes_them_and_bools_are_not_counts(tmp_
     ACKTR("MlpPolicy", "Pendulum-v1", n_steps=16, ent_coef=np.float32(0.01), vf_coef=np.float64(0.5)).learn(16)
     with pytest.raises(ValueError, match="PPOKFAC: invalid n_epochs=True; allowed: an int >= 1"):
         PPOKFAC("MlpPolicy", "Pendulum-v1", n_epochs=True)
+
+
+@pytest.mark.parametrize("algo, sb3", [(PPOKFAC, PPO), (ACKTR, A2C)])
+@pytest.mark.parametrize("env_class", [IdentityEnvBox, IdentityEnvMultiDiscrete])
+@pytest.mark.parametrize("critic_fit", ["auto", "adam", "kfac", "joint"])
+def test_building_a_model_leaves_the_seeded_random_streams_as_sb3_s_own_leaves_them(algo, sb3, env_class, critic_fit):
+    """SB3's identity environments draw their states from their observation space, which SB3 seeds, and every
+    policy's initialization draws from torch's generator: after building ours and SB3's with the same seed, the
+    first observations and torch's and NumPy's generators are the same, however ``critic_fit`` is spelled."""
+    streams = []
+    for cls, kwargs in ((sb3, {}), (algo, dict(critic_fit=critic_fit))):
+        env = DummyVecEnv([lambda: Monitor(env_class(5) if env_class is IdentityEnvMultiDiscrete else env_class(eps=0.5))])
+        cls("MlpPolicy", env, n_steps=64, seed=0, **kwargs)
+        observations = [env.reset()] + [env.step([env.action_space.sample()])[0] for _ in range(3)]
+        streams.append((np.concatenate(observations), torch.random.get_rng_state(), np.random.get_state()[1]))
+    (obs, torch_state, numpy_state), (our_obs, our_torch_state, our_numpy_state) = streams
+    np.testing.assert_array_equal(obs, our_obs)
+    assert torch.equal(torch_state, our_torch_state)
+    np.testing.assert_array_equal(numpy_state, our_numpy_state)

@@ -75,10 +75,14 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     update: PPOKFAC 100, 100, 100 (GAE's λ 0.97, the default since 0.8.0; 96.1, 100, 100 at λ 0.95 with the critic
     fitted by Adam, the default since 0.7.0; 100, 100, 100 by its own
     K-FAC, log_std stepped by its own damping 0.2, the default since 0.6.0; 80.8, 80.6, 86.5
-    by its exact block; 100, 100, 95.9 stepped by the damping 0.01; 72–85 with report_settings()); ACKTR 98.5, 52.1,
-    56.0 (log_std by its exact block, its default since 0.5.0; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
+    by its exact block; 100, 100, 95.9 stepped by the damping 0.01; 72–85 with report_settings()); ACKTR 56.5, 54.0,
+    52.1 (log_std by its exact block, its default since 0.5.0; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
     report_settings(); 91.2, 93.2, 91.2 with the damping and the critic fitted by Adam).
     SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
+    Random play scores 43.6 on the Box task and the untrained policies about 49: ACKTR's threshold there says only
+    that it runs and does not collapse. The figures of settings other than the defaults and report_settings() were
+    measured before 0.8.0, when building a model with its critic fitted apart drew from the seeded generators, so
+    their seeds are other draws than today's (ACKTR's defaults gave 98.5, 52.1, 56.0 then).
     """
     gamma = 0.4 if task == "discrete" else 0.95
     policy_kwargs = {} if task == "discrete" else dict(net_arch=[64, 64])

@@ -20,6 +20,7 @@ the two heads share no parameter.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -99,7 +100,8 @@ def shared_parameters(policy: ActorCriticPolicy) -> list[str]:
 
 def _reached(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], set[int], set[int]]:
     """The trainable parameters, and the ids of those the action distribution and the values reach."""
-    obs, _ = policy.obs_to_tensor(policy.observation_space.sample())
+    # a copy's sample: the space's own generator is the one SB3 seeds, and identity-style envs draw their states from it
+    obs, _ = policy.obs_to_tensor(copy.deepcopy(policy.observation_space).sample())
     trainable = [p for p in policy.parameters() if p.requires_grad]
     if not trainable:
         return trainable, set(), set()
@@ -126,7 +128,8 @@ def _head_gradients(
         elif isinstance(actor_out, torch.distributions.Normal):
             head = actor_out.loc.sum() + actor_out.scale.sum()
         else:  # MultiCategorical, Bernoulli and others: a log-probability reaches every parameter of the head
-            head = distribution.log_prob(distribution.sample().detach()).sum()
+            # (of the mode, not of a sample, which would draw from torch's seeded generator)
+            head = distribution.log_prob(distribution.mode().detach()).sum()
         actor_grads = torch.autograd.grad(head, trainable, allow_unused=True)
         critic_grads = torch.autograd.grad(policy.predict_values(obs).sum(), trainable, allow_unused=True)
     return actor_grads, critic_grads
