@@ -4,8 +4,8 @@ The report (Sec. 4.4) says K-FAC optimizes faster because PPOKFAC needs 2 update
 whole 2048-sample batch) where PPOSGD needs 320 (10 epochs of 32 minibatches of 64). Both algorithms learn in
 this process on one torch thread, alternating one iteration (2048 steps) each, so that drifts of the machine
 hit both; only ``train()`` is timed (rollouts excluded). ACKTR (1 K-FAC update per batch) is timed too. PPOKFAC
-and ACKTR run twice: at their defaults (the critic fitted apart: PPOKFAC's by Adam in 5 epochs of 512, ACKTR's by 5
-K-FAC steps per batch) and with ``report_settings()`` (the report's joint critic).
+and ACKTR run twice: at their defaults (the critic fitted apart by Adam in 5 epochs of 512; ACKTR's by 5 K-FAC steps
+per batch before 0.8.0, ``ACKTR-kfac-critic``) and with ``report_settings()`` (the report's joint critic).
 
 The ``-f64`` settings decompose every factor in float64 (``float32_eigh_dim=None``), the optimizer's behaviour
 before that option, and the ``-async`` ones in a background thread (``eigh_async=True``), which has a core of
@@ -73,6 +73,7 @@ SETTINGS: dict[str, tuple[type, dict[str, Any]]] = {
     ),
     "PPOSGD": (PPOSGD, {}),
     "ACKTR": (ACKTR, {}),
+    "ACKTR-kfac-critic": (ACKTR, dict(critic_fit="kfac", kfac_kwargs=dict(free_curvature="exact"))),
     "ACKTR-report": (ACKTR, report_settings()),
 }
 DEFAULT_SETTINGS = ("PPOKFAC", "PPOKFAC-report", "PPOSGD", "ACKTR", "ACKTR-report")
@@ -197,7 +198,8 @@ def main() -> None:
         "PPOKFAC-adam-critic-10x512": "2 + 40 critic Adam steps on 512",
         "PPOKFAC-adam-critic-5x512": "2 + 20 critic Adam steps on 512",
         "PPOSGD": "320 Adam steps on 64",
-        "ACKTR": "1 + 5 critic K-FAC steps",
+        "ACKTR": "1 + 20 critic Adam steps on 512",
+        "ACKTR-kfac-critic": "1 + 5 critic K-FAC steps",
         "ACKTR-report": "1 joint K-FAC step",
     }
     medians = {name: statistics.median(series) for name, series in times.items()}

@@ -285,9 +285,16 @@ def test_a_batch_norm_extractor_is_split_without_touching_its_statistics():
     model.learn(64)
 
 
-@pytest.mark.parametrize("algo, fit", [(PPOKFAC, "adam"), (ACKTR, "kfac")])
+class KFACCriticACKTR(ACKTR):
+    """ACKTR whose "auto" fits a critic of its own by K-FAC, as ACKTR's did before 0.8.0."""
+
+    auto_critic_fit = "kfac"
+
+
+@pytest.mark.parametrize("algo, fit", [(PPOKFAC, "adam"), (ACKTR, "adam"), (KFACCriticACKTR, "kfac")])
 def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo, fit):
-    """PPOKFAC's critic of its own by Adam (5 epochs of 512 at 3e-3), ACKTR's by K-FAC: the ablation's choices."""
+    """PPOKFAC's and ACKTR's critic of its own by Adam (5 epochs of 512 at 3e-3), the ablation's choices; by K-FAC
+    (5 whole-batch steps at 0.1) for an algorithm whose ``auto_critic_fit`` says so."""
     separate = algo("MlpPolicy", "Pendulum-v1", n_steps=64)
     value_layers = [
         m for m in (*separate.policy.mlp_extractor.value_net, separate.policy.value_net) if isinstance(m, nn.Linear)
@@ -315,12 +322,15 @@ def test_auto_fits_a_critic_of_its_own_apart_and_a_shared_one_jointly(algo, fit)
     fault="critic settings with `critic_fit='auto'` for a policy whose heads share parameters",
     outcome="`ValueError` naming the settings that would not be used, the shared parameters and the two ways out",
 )
-@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR, KFACCriticACKTR])
 def test_auto_with_a_shared_critic_refuses_critic_settings_it_would_not_use(algo):
     kwargs = dict(n_steps=64, policy_kwargs=dict(features_extractor_class=LinearExtractor))
     with pytest.raises(ValueError, match=r"n_critic_epochs would not be used; pass policy_kwargs="):
         algo("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, **kwargs)
-    if algo is ACKTR:  # its "auto" fits a critic of its own by K-FAC, so it takes K-FAC settings for it
+    if algo.auto_critic_fit == "adam":  # "auto" takes no K-FAC settings for a critic that Adam would fit
+        with pytest.raises(ValueError, match=r"critic_kfac_kwargs.*critic_fit='kfac'"):
+            algo("MlpPolicy", "Pendulum-v1", critic_kfac_kwargs=dict(damping=0.1), **kwargs)
+    else:  # its "auto" fits a critic of its own by K-FAC, so it takes K-FAC settings for it
         with pytest.raises(ValueError, match=r"n_critic_epochs, critic_kfac_kwargs would not be used; pass policy_kwargs="):
             algo("MlpPolicy", "Pendulum-v1", n_critic_epochs=3, critic_kfac_kwargs=dict(damping=0.3), **kwargs)
         algo("MlpPolicy", "Pendulum-v1", critic_kfac_kwargs=dict(damping=0.1), **kwargs)  # the defaults: nothing lost

@@ -252,8 +252,8 @@ def _run_two(tmp_path: Path, worker: Any, algo: str, check: bool = True) -> list
     return [torch.load(path, weights_only=False) for path in outs]
 
 
-# PPOKFAC's default critic, by Adam in minibatches of 512: each rank's 256 samples are one minibatch, and so are the one
-# process's 512, so that the ranks' averaged gradient is the one process's
+# PPOKFAC's and ACKTR's default critic, by Adam in minibatches of 512: each rank's 256 samples are one minibatch, and so
+# are the one process's 512, so that the ranks' averaged gradient is the one process's
 @pytest.mark.parametrize("algo", ["ppokfac", "ppokfac_kfac_critic", "acktr", "ppokfac_joint"])
 def test_two_ranks_take_the_update_of_one_process_on_the_union_of_their_samples(algo, tmp_path):
     ranks = _run_two(tmp_path, _update_worker, algo)
@@ -277,7 +277,7 @@ def test_two_ranks_take_the_update_of_one_process_on_the_union_of_their_samples(
     # η adapted from the global KL, as the one process's KL would adapt it
     delta = (ACKTR if algo == "acktr" else PPOKFAC).trust_region  # each algorithm's default δ
     assert ranks[0]["lr"] == pytest.approx(KLAdaptiveLR(delta=delta).adapted(reference["lr0"], reference["kl"]))
-    if algo in ("ppokfac_kfac_critic", "acktr"):
+    if algo == "ppokfac_kfac_critic":
         assert ranks[0]["critic_factors"]  # the critic's own K-FAC averaged its statistics too
 
 

@@ -4,8 +4,8 @@ Thresholds were set from three seeds (0, 1, 2) with these settings, mean return 
 ``python benchmarks/learning_tests.py --algo ppokfac``, one torch thread as here; 8 environments × 128 steps per
 update in test_reaches_the_return_threshold):
 
-    CartPole-v1          PPOKFAC 40960 steps: 258, 334, 344   ACKTR 40960: 322, 257, 200   PPOSGD 20480: 153, 161, 158
-    InvertedPendulum-v5  PPOKFAC 40960 steps: 312, 239, 348   ACKTR 40960: 165, 52, 50     PPOSGD 20480: 103, 110, 101
+    CartPole-v1          PPOKFAC 40960 steps: 258, 334, 344   ACKTR 40960: 221, 206, 308   PPOSGD 20480: 153, 161, 158
+    InvertedPendulum-v5  PPOKFAC 40960 steps: 312, 239, 348   ACKTR 40960: 42, 178, 32     PPOSGD 20480: 103, 110, 101
 
 PPOKFAC's with GAE's λ 0.95 (0.7.0's default): CartPole-v1 113, 338, 340; InvertedPendulum-v5 327, 281, 290; with the
 critic fitted by its own K-FAC too (0.6.0's default): CartPole-v1 269, 272, 312; InvertedPendulum-v5 329, 327, 339;
@@ -16,8 +16,10 @@ InvertedPendulum-v5 PPOKFAC 202, 207, 212, ACKTR 132, 113, 139. Random play scor
 return moves with float rounding (a torch thread count, a change of memory layout), so the thresholds sit at about
 0.75 of the lowest seed's return, or higher where every seed clears more. On InvertedPendulum-v5 PPOKFAC's threshold
 stays above what report_settings() reach on all three seeds (215: 0.9 of its lowest seed). ACKTR's
-defaults learn InvertedPendulum-v5 more slowly at this budget than report_settings() on two seeds of three, so its
-threshold (38) only says that it learns.
+defaults (the critic fitted by Adam and log_std stepped over its own damping 0.2 since 0.8.0; before, by its own
+K-FAC and by its exact block: CartPole-v1 322, 257, 200, InvertedPendulum-v5 165, 52, 50) learn InvertedPendulum-v5
+more slowly at this budget than report_settings() on two seeds of three, so its threshold (24) only says that it
+learns.
 """
 
 import gymnasium as gym
@@ -39,7 +41,7 @@ from sb3_kfac import ACKTR, PPOKFAC, PPOSGD, report_settings
         (ACKTR, "CartPole-v1", 40960, 150),
         (PPOSGD, "CartPole-v1", 20480, 115),
         (PPOKFAC, "InvertedPendulum-v5", 40960, 215),
-        (ACKTR, "InvertedPendulum-v5", 40960, 38),
+        (ACKTR, "InvertedPendulum-v5", 40960, 24),
         (PPOSGD, "InvertedPendulum-v5", 20480, 75),
     ],
 )
@@ -75,8 +77,9 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     update: PPOKFAC 100, 100, 100 (GAE's λ 0.97, the default since 0.8.0; 96.1, 100, 100 at λ 0.95 with the critic
     fitted by Adam, the default since 0.7.0; 100, 100, 100 by its own
     K-FAC, log_std stepped by its own damping 0.2, the default since 0.6.0; 80.8, 80.6, 86.5
-    by its exact block; 100, 100, 95.9 stepped by the damping 0.01; 72–85 with report_settings()); ACKTR 56.5, 54.0,
-    52.1 (log_std by its exact block, its default since 0.5.0; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
+    by its exact block; 100, 100, 95.9 stepped by the damping 0.01; 72–85 with report_settings()); ACKTR 54.4, 52.1,
+    77.3 (the critic fitted by Adam, log_std stepped over its own damping 0.2: the defaults since 0.8.0; 56.5, 54.0,
+    52.1 by its own K-FAC and log_std by its exact block, 0.5.0-0.7.x's; 100, 67.3, 79.7 stepped by its damping; 61.8–100 with
     report_settings(); 91.2, 93.2, 91.2 with the damping and the critic fitted by Adam).
     SB3's PPO with 256 steps per update: 88.3, 81.6, 93.4; A2C at its defaults, 3500 steps: 84.8, 87.5, 74.0.
     Random play scores 43.6 on the Box task and the untrained policies about 49: ACKTR's threshold there says only
@@ -92,12 +95,14 @@ def test_solves_sb3_s_identity_tasks_at_short_settings(algo, task, budget, kwarg
     assert mean_return >= threshold, f"{algo.__name__} on identity ({task}): {mean_return:.1f} < {threshold}"
 
 
-@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 90), (ACKTR, 80)])
+@pytest.mark.parametrize("algo, threshold", [(PPOKFAC, 90), (ACKTR, 58)])
 def test_learns_cartpole_at_short_settings(algo, threshold):
     """CartPole-v1, 256 steps per update, 10k steps, mean training return of the last 100 episodes.
 
     Seeds 0, 1, 2: PPOKFAC 103.6, 99.3, 107.9 (GAE's λ 0.95, 0.7.0's default: 115.4, 97.7, 117.0; with the critic
-    fitted by its own K-FAC too, 0.6.0's default: 143.7, 104.3, 109.3); ACKTR 94.6, 108.3, 98.3. With
+    fitted by its own K-FAC too, 0.6.0's default: 143.7, 104.3, 109.3); ACKTR 77.1, 95.8, 99.4 (the critic fitted by
+    Adam and log_std over its own damping, the defaults since 0.8.0; 94.6, 108.3, 98.3 by its own K-FAC and log_std
+    by its exact block). With
     report_settings() (0.2.0's defaults): PPOKFAC 89.7, 73.5, 89.2; ACKTR 67.8, 62.0, 76.4. SB3's PPO with 256 steps
     per update: 98.6, 98.7, 95.2; A2C at its defaults: 126.6, 66.8, 94.6.
     """

@@ -1,4 +1,4 @@
-"""Each algorithm's default step of ``log_std``: PPOKFAC's ``free_curvature="auto"``, ACKTR's exact block."""
+"""Each algorithm's default step of ``log_std``: ``free_curvature="auto"`` for PPOKFAC and ACKTR alike."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import pytest
 from sb3_kfac import ACKTR, PPOKFAC
 
 
+@pytest.mark.parametrize("algo", [PPOKFAC, ACKTR])
 @pytest.mark.parametrize(
     "kwargs, curvature, free_damping",
     [
@@ -14,11 +15,11 @@ from sb3_kfac import ACKTR, PPOKFAC
         (dict(use_sde=True), "exact", None),  # gSDE's log_std, which the ablation did not measure: its exact block
     ],
 )
-def test_ppokfac_s_default_is_auto_and_acktr_s_the_exact_block(kwargs, curvature, free_damping):
-    model = PPOKFAC("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
+def test_the_default_steps_mlp_policy_s_log_std_by_its_own_damping_and_other_free_parameters_by_their_blocks(
+    algo, kwargs, curvature, free_damping
+):
+    model = algo("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
     assert (model.kfac_optimizer.free_curvature, model.kfac_optimizer.param_groups[0]["free_damping"]) == (
         curvature,
         free_damping,
     )
-    acktr = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64, **kwargs)
-    assert (acktr.kfac_optimizer.free_curvature, acktr.kfac_optimizer.param_groups[0]["free_damping"]) == ("exact", None)

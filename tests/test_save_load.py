@@ -467,7 +467,29 @@ def test_an_acktr_saved_with_log_std_stepped_by_its_damping_keeps_it(tmp_path):
     model.save(tmp_path / "acktr.zip")
     loaded = ACKTR.load(tmp_path / "acktr.zip")
     assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "damping"
-    assert ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64).kfac_optimizer.free_curvature == "exact"  # 0.5.0's default
+    assert loaded.kfac_optimizer.param_groups[0]["free_damping"] is None  # the damping itself, as then
+
+
+def test_an_acktr_saved_with_the_k_fac_critic_and_log_std_by_its_exact_block_keeps_them(tmp_path):
+    """ACKTR's defaults in 0.5.0-0.7.x: the critic fitted by its own K-FAC, log_std by its exact block. Their zips
+    hold both (``"auto"`` is saved as what it chose), and that is what they run; 0.8.0's defaults are Adam's critic
+    and log_std over its own damping 0.2."""
+    model = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, critic_fit="kfac", kfac_kwargs=dict(free_curvature="exact"))
+    model.learn(64)
+    model.save(tmp_path / "acktr.zip")
+    loaded = ACKTR.load(tmp_path / "acktr.zip", env=model.get_env())
+    assert loaded.critic_fit == "kfac" and isinstance(loaded.critic_optimizer, KFACOptimizer)
+    assert loaded.kfac_kwargs["free_curvature"] == loaded.kfac_optimizer.free_curvature == "exact"
+    for a, b in zip(
+        model.critic_optimizer.state_dict()["state"].values(), loaded.critic_optimizer.state_dict()["state"].values()
+    ):
+        for key in a:
+            if isinstance(a[key], torch.Tensor):
+                torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+    loaded.learn(64)  # and trains on with them
+    new = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64)
+    assert new.critic_fit == "adam" and isinstance(new.critic_optimizer, torch.optim.Adam)
+    assert (new.kfac_optimizer.free_curvature, new.kfac_optimizer.param_groups[0]["free_damping"]) == ("damping", 0.2)
 
 
 def test_a_ppokfac_saved_with_log_std_by_its_exact_block_keeps_it(tmp_path, monkeypatch):

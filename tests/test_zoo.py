@@ -162,10 +162,11 @@ def test_every_yaml_entry_builds_its_model_and_env(algo, key, tmp_path):
         assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(initial_lr)
         if isinstance(model, KFACAlgorithm):
             given = entry.get("kfac_kwargs", {})
-            # PPOKFAC's "auto": MlpPolicy's log_std on a Box action space by its gradient over 0.2, else exact blocks
+            # "auto" (PPOKFAC's and ACKTR's): MlpPolicy's log_std on a Box action space by its gradient over 0.2, else
+            # exact blocks
             gaussian = isinstance(model.action_space, gym.spaces.Box) and not model.use_sde
             auto = dict(free_curvature="damping", free_damping=0.2) if gaussian else dict(free_curvature="exact")
-            resolved = auto if algo == "ppokfac" and "free_curvature" not in given else {}
+            resolved = auto if "free_curvature" not in given else {}
             assert model.kfac_kwargs == {**type(model).kfac_defaults(), **given, **resolved}
             assert model.adaptive_lr == entry.get("adaptive_lr", True)
             assert model.adaptive_lr_kwargs == {**type(model).adaptive_lr_defaults(), **entry.get("adaptive_lr_kwargs", {})}

@@ -24,8 +24,9 @@ class ACKTR(KFACAlgorithm, A2C):
 
     Every keyword of SB3's :class:`~stable_baselines3.A2C` is accepted with its meaning; the defaults are the
     report's ACKTR, which is PPOKFAC with one epoch (2048 samples per update, η₀ = 0.03, GAE λ = 0.95, normalized
-    advantages), except where PPOKFAC's ablation chose otherwise (δ = 0.01, the critic fitted apart; the report's
-    are :func:`~sb3_kfac.report_settings`). ``use_rms_prop`` and ``rms_prop_eps`` do not apply: a warning says so
+    advantages), except where the ablation chose otherwise (δ = 0.01, the critic fitted apart by Adam, ``MlpPolicy``'s
+    ``log_std`` stepped by its gradient over a damping of its own, 0.2; the report's are
+    :func:`~sb3_kfac.report_settings`). ``use_rms_prop`` and ``rms_prop_eps`` do not apply: a warning says so
     and K-FAC is used.
 
     :param policy: the policy model (MlpPolicy, CnnPolicy, MultiInputPolicy, or an ActorCriticPolicy subclass)
@@ -63,16 +64,18 @@ class ACKTR(KFACAlgorithm, A2C):
         ``LinearSchedule(0.02, 0.0, 1.0)``), ``factor`` (1.5), ``min_lr`` (1e-8), ``max_lr`` (1.0)
     :param kfac_kwargs: keyword arguments of the actor's :class:`~sb3_kfac.KFACOptimizer` other than ``lr``: defaults momentum
         0.9, stat_decay 0.99, damping 1e-2, kl_clip 1e-2, weight_decay 3e-4, inv_update_freq 2, max_dense_dim 1024,
-        float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "exact" (log_std preconditioned by its exact
-        Fisher block; "damping": by its gradient over ``free_damping``, as the report's code does with the damping;
-        "auto": as PPOKFAC's ``kfac_kwargs`` describe it), weight_decay_mode "gradient",
-        free_damping None (the free parameters' own damping; None: ``damping``)
+        float32_eigh_dim 256, eigh_async False, dampening 0, free_curvature "auto" (a Gaussian policy's
+        state-independent log_std, MlpPolicy's, stepped by its gradient over ``free_damping``, 0.2 where None; any
+        other free parameters by their exact Fisher blocks; before 0.8.0: "exact"), "exact" (every free parameter by
+        its exact block) or "damping" (by its gradient over ``free_damping``, as the report's code does with the
+        damping), weight_decay_mode "gradient", free_damping None (the free parameters' own damping; None:
+        ``damping``, and 0.2 where "auto" steps log_std by its damping)
     :param critic_fit: how the critic is fitted: ``"kfac"`` (its own K-FAC optimizer, whole-batch steps, after
         the actor's update, as the report's code fits it), ``"adam"`` (Adam on minibatches, as SB3's PPO fits it,
         in fewer and larger ones, its gradient clipped at norm 0.5 as PPO's default clips it, whatever ``max_grad_norm``),
         ``"joint"`` (its loss in the training loss, its blocks in the actor's K-FAC optimizer and trust region:
-        the report's description and sb3_kfac 0.2.0's) or ``"auto"`` (the default: ``"kfac"``, or ``"joint"``
-        where the critic shares parameters with the actor, as a shared CNN does)
+        the report's description and sb3_kfac 0.2.0's) or ``"auto"`` (the default: ``"adam"``, before 0.8.0
+        ``"kfac"``; ``"joint"`` where the critic shares parameters with the actor, as a shared CNN does)
     :param critic_learning_rate: the critic's learning rate (None: 0.1 for "kfac", 3e-3 for "adam")
     :param n_critic_epochs: the critic's passes over the rollout per update (None: 5 for "kfac", 5 for "adam")
     :param critic_batch_size: samples per critic step (None: the whole rollout for "kfac", 512 for "adam")
@@ -88,6 +91,11 @@ class ACKTR(KFACAlgorithm, A2C):
 
     #: δ 0.01 (the ablation's screen of the update ACKTR shares with PPOKFAC) and kl_clip 0.01, the report's code's
     trust_region: ClassVar[float] = 0.01
+    #: MlpPolicy's log_std stepped by its gradient over 0.2, and the critic fitted by Adam (5 epochs of 512 at 3e-3):
+    #: ACKTR's rules at 1M steps × 3 seeds on InvertedDoublePendulum, Hopper and Reacher (docs/ablation.md, "ACKTR
+    #: against the published ACKTR"); other free parameters by their exact blocks
+    own_kfac_defaults: ClassVar[dict[str, Any]] = dict(free_curvature="auto")
+    auto_critic_fit: ClassVar[str] = "adam"
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": ActorCriticPolicy,

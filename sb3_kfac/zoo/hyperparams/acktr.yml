@@ -2,9 +2,9 @@
 #
 # MuJoCo: the report's ACKTR (its PPOKFAC with one epoch): (64, 64) tanh networks for actor and critic
 # ((256, 256) on Humanoid), batches of 2048 steps, normalized advantages, initial learning rate 0.03
-# adapted by the KL rule, K-FAC at ACKTR's defaults: those of the report's code, with the critic fitted apart
-# (5 K-FAC steps per batch), delta 0.01 (the report's: 0.002) and log_std by its exact Fisher block
-# (docs/ablation.md). The report's exact settings: add
+# adapted by the KL rule, K-FAC at ACKTR's defaults: those of the report's code, with the critic fitted apart by
+# Adam (5 epochs of 512 at 3e-3 per batch), delta 0.01 (the report's: 0.002) and log_std stepped by its gradient over
+# a damping of its own, 0.2 (docs/ablation.md). The report's exact settings: add
 #   -params critic_fit:"'joint'" adaptive_lr_kwargs:"dict(delta=0.002)" kfac_kwargs:"dict(free_curvature='exact', kl_clip=0.01)"
 # Observations and rewards are normalized (VecNormalize). -v4 and -v5 share one entry through anchors.
 
