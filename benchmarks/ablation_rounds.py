@@ -78,7 +78,8 @@ ACKTR_LOG_STD = AcktrRule(
     "the exact block's runs",
     "`log_std` by its exact block",
 )
-# log_std by its exact block (ACKTR's default) against stepped by its own damping 0.2 (the seventh round's first change)
+# log_std by its exact block (ACKTR's default 0.5.0-0.7.x) against stepped by its own damping 0.2 (the seventh round's
+# first change)
 ACKTR_LOG_STD_STEP = AcktrRule(
     "kfac_critic_5+delta_0.01",
     "kfac_critic_5+delta_0.01+free_damping_0.2",

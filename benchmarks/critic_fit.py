@@ -79,7 +79,10 @@ def record(env_id: str, steps: int, seed: int, out: Path) -> None:
                 )
             )
 
-    model = PPOKFAC("MlpPolicy", env, n_steps=2048, learning_rate=0.03, seed=seed, device="cpu")
+    # 0.6.0's defaults, spelled out: the critic by its own K-FAC, GAE's λ 0.95
+    model = PPOKFAC(
+        "MlpPolicy", env, n_steps=2048, learning_rate=0.03, seed=seed, device="cpu", critic_fit="kfac", gae_lambda=0.95
+    )
     model.learn(steps, callback=Keep())
     torch.save(rollouts, out)
     print(f"{len(rollouts)} rollouts of {env_id} (seed {seed}) in {out}")

@@ -16,7 +16,7 @@ def test_acktr_equals_ppokfac_with_one_epoch(env_id, preset):
     settings = dict(n_steps=256, seed=3, kfac_kwargs=kfac_kwargs, gae_lambda=0.95)
     if preset == "report":
         settings = {**report_settings(), **settings}
-    else:  # the critic apart by K-FAC in both: ACKTR's "auto" fits it so, PPOKFAC's by Adam
+    else:  # the critic apart by K-FAC in both, given: the defaults' Adam critic shuffles its minibatches
         settings["critic_fit"] = "kfac"
     # 3 updates: the second and third start from adapted learning rates and running-average factors. Each model
     # is built (which seeds the global random generators) and trained before the next one is built.

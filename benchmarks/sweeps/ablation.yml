@@ -8,7 +8,7 @@
 # the run's length, so its first 500k steps are those of a 500k-step run. PPOSGD's linear schedule does.
 #
 # Every variant names all of the settings that PPOKFAC's defaults changed after this ablation (critic_fit, its
-# steps, delta, log_std's curvature) over `base`, sb3_kfac 0.2.0's (the report's), so that a variant means the
+# steps, delta, log_std's curvature; GAE's lambda through `base`, which names 0.2.0's 0.95) over `base`, sb3_kfac 0.2.0's (the report's), so that a variant means the
 # same whatever the package's defaults are; a variant's kfac_kwargs go into the base's.
 report: &report
   critic_fit: joint
@@ -602,7 +602,7 @@ groups:
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
   # the published ACKTR"). ACKTR's rules stay on seeds 0-2. The setting they take: the critic fitted by Adam with log_std
   # by its own damping 0.2 (screen_acktr_adam_critic's), which the ACKTR code's settings led on InvertedDoublePendulum
-  # alone. ACKTR's default becomes it once these runs are in.
+  # alone. ACKTR's default since 0.8.0.
   final_acktr_evaluated:
     algos: [acktr]
     base: {acktr: *report}

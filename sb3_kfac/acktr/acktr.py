@@ -23,10 +23,10 @@ class ACKTR(KFACAlgorithm, A2C):
     """Actor-critic with one K-FAC trust-region step per rollout, and the report's KL-adaptive learning rate.
 
     Every keyword of SB3's :class:`~stable_baselines3.A2C` is accepted with its meaning; the defaults are the
-    report's ACKTR, which is PPOKFAC with one epoch (2048 samples per update, η₀ = 0.03, GAE λ = 0.95, normalized
-    advantages), except where the ablation chose otherwise (δ = 0.01, the critic fitted apart by Adam, ``MlpPolicy``'s
-    ``log_std`` stepped by its gradient over a damping of its own, 0.2; the report's are
-    :func:`~sb3_kfac.report_settings`). ``use_rms_prop`` and ``rms_prop_eps`` do not apply: a warning says so
+    report's ACKTR, which is PPOKFAC with one epoch (2048 samples per update, η₀ = 0.03, GAE λ = 0.95 where PPOKFAC's
+    is 0.97 since 0.8.0, normalized advantages), except where the ablation chose otherwise (δ = 0.01, the critic
+    fitted apart by Adam, ``MlpPolicy``'s ``log_std`` stepped by its gradient over a damping of its own, 0.2; the
+    report's are :func:`~sb3_kfac.report_settings`). ``use_rms_prop`` and ``rms_prop_eps`` do not apply: a warning says so
     and K-FAC is used.
 
     :param policy: the policy model (MlpPolicy, CnnPolicy, MultiInputPolicy, or an ActorCriticPolicy subclass)

@@ -81,8 +81,8 @@ from sb3_kfac.kfac import KFACOptimizer
 
 # the report's K-FAC settings (old_acktr_cont's policy optimizer: eigenbases every 2 steps, weight decay 3e-4), but
 # heavy-ball momentum (dampening 0, where that code's is lr·(1−m)) and log_std by its exact Fisher block: stepped by the
-# damping alone, as that code steps it, the policy's std collapses early (docs/ablation.md); PPOKFAC's own defaults
-# (PPOKFAC.own_kfac_defaults: "auto") step it by a damping of its own
+# damping alone, as that code steps it, the policy's std collapses early (docs/ablation.md); PPOKFAC's and ACKTR's own
+# defaults (own_kfac_defaults: "auto") step it by a damping of its own
 KFAC_DEFAULTS: dict[str, Any] = dict(
     momentum=0.9,
     stat_decay=0.99,

@@ -50,7 +50,7 @@ Humanoid-v5: &humanoid
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
 Humanoid-v4: *humanoid
 
-# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's; the critic, delta and
+# Classic control: settings checked here (docs/zoo.md gives the runs), not the report's; the critic, delta,
 # log_std and GAE's λ as those runs had them (sb3_kfac 0.2.0's defaults), until they are measured with the new ones.
 CartPole-v1:
   n_envs: 1
