@@ -213,11 +213,16 @@ FOURTH_ROUND = Round(
 )
 
 
+def _runs_of(settings: dict[tuple[str, str, str], Runs], of: tuple[tuple[str, str], ...], env: str) -> list[Runs] | None:
+    """The runs on ``env`` of each (algorithm, variant) in ``of``, in its order; None where one has none."""
+    found = [settings.get((*setting, env)) for setting in of]
+    return None if any(r is None for r in found) else [r for r in found if r is not None]
+
+
 def _hopper_early_and_late(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
     """Hopper's mean returns at 250k and at 1M steps of δ 0.02 against 0.4.0's δ 0.01, which motivated annealing δ."""
-    found = [settings.get((*setting, "Hopper-v5")) for setting in (DELTA_0_02, DEFAULTS_0_4)]
-    runs = [r for r in found if r is not None]
-    if len(runs) < len(found):
+    runs = _runs_of(settings, (DELTA_0_02, DEFAULTS_0_4), "Hopper-v5")
+    if runs is None:
         return {"early": "(no runs)", "late": "(no runs)", "seeds": "(no runs)"}
     facts = {
         name: " against ".join(f"{at(r, step).mean():.0f}" for r in runs)
@@ -681,9 +686,8 @@ def _late_gap_0_8(settings: dict[tuple[str, str, str], Runs]) -> dict[str, str]:
     every seed they have), where the defaults trail late."""
     facts = {}
     for env, name in (("Hopper-v5", "hopper"), ("Reacher-v5", "reacher")):
-        found = [settings.get((*setting, env)) for setting in (DEFAULTS_0_8, PPOSGD)]
-        runs = [r for r in found if r is not None]
-        if len(runs) < len(found):
+        runs = _runs_of(settings, (DEFAULTS_0_8, PPOSGD), env)
+        if runs is None:
             return {key: "(no runs)" for key in ("hopper", "reacher")}
         facts[name] = "; ".join(
             f"R@{label} " + " against ".join(fmt(float(at(r, step).mean())) for r in runs)
