@@ -144,3 +144,18 @@ def test_building_a_model_leaves_the_seeded_random_streams_as_sb3_s_own_leaves_t
     np.testing.assert_array_equal(obs, our_obs)
     assert torch.equal(torch_state, our_torch_state)
     np.testing.assert_array_equal(numpy_state, our_numpy_state)
+
+
+@pytest.mark.parametrize("algo, sb3", [(PPOKFAC, PPO), (ACKTR, A2C)])
+@pytest.mark.parametrize("env_id", ["Pendulum-v1", "CartPole-v1"])
+def test_a_model_just_built_deep_copies_as_sb3_s_own_does(algo, sb3, env_id):
+    """Finding which parameters each head reaches runs the policy once at construction; the action distribution it
+    leaves behind must be SB3's untouched one, not one holding that probe's graph (which ``copy.deepcopy`` refuses)."""
+    import copy
+
+    reference = sb3("MlpPolicy", env_id, n_steps=64, seed=0)
+    model = algo("MlpPolicy", env_id, n_steps=64, seed=0)
+    assert vars(model.policy.action_dist).keys() == vars(reference.policy.action_dist).keys()
+    copied = copy.deepcopy(model)
+    for original, twin in zip(model.policy.parameters(), copied.policy.parameters()):
+        assert torch.equal(original, twin) and original is not twin

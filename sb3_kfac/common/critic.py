@@ -106,11 +106,15 @@ def _reached(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], set[int], s
     if not trainable:
         return trainable, set(), set()
     training = policy.training
+    # SB3's distributions keep their last parameters: the probe's would hold a graph (no deepcopy, no pickling)
+    action_dist_state = dict(vars(policy.action_dist))
     policy.set_training_mode(False)  # one sample: batch norm must use (and keep) its running statistics
     try:
         actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
     finally:
         policy.set_training_mode(training)
+        vars(policy.action_dist).clear()
+        vars(policy.action_dist).update(action_dist_state)
     actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
     critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
     return trainable, actor_ids, critic_ids
