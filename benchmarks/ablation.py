@@ -39,6 +39,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from ablation_rounds import (  # noqa: E402
+    ACKTR_FIRST_UPDATES,
     DEFAULTS,
     DOCS,
     ENVS,
@@ -55,6 +56,7 @@ from ablation_rounds import (  # noqa: E402
     Round,
     Stage,
     ablation_variants,
+    acktr_first_updates,
     final_settings,
     round_variants,
     stage_variants,
@@ -162,6 +164,14 @@ def final_section(
         "Not settings here: its critic's own inputs (the step index, the action's mean and std) and ELU units, its",
         "Monte-Carlo value targets and its cold start. Whether ACKTR configured as the code that produced the",
         "published figures reaches them.",
+        "",
+        "`adam_critic_5x512+delta_0.01+free_damping_0.2+dampening_0.9` (group `screen_acktr_dampening`, seeds 0–2): the",
+        "setting the rules take, with the policy's momentum in the ACKTR code's lr·(1 − m) convention. ACKTR's η starts",
+        "at 0.03 and is multiplied by 1.5 while an update's KL is below δ/2; with heavy-ball momentum (`dampening` 0) the",
+        "steps the buffer sums are ones the trust region's ν never saw, and K-FAC's Fisher underestimates the KL of a",
+        f"long step. The largest KL over the first {ACKTR_FIRST_UPDATES} updates at δ 0.01 (range over seeds 0–2):",
+        f"{acktr_first_updates()}. With `dampening` 0.9 a step is a tenth as long at the same η, and the step `kl_clip`",
+        "bounds is the one taken.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)

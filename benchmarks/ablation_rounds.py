@@ -103,7 +103,44 @@ ACKTR_CODE = AcktrRule(
     "the runs of the latter",
     "the ACKTR code's setting",
 )
-ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC, ACKTR_CODE)
+# the ACKTR code's momentum convention over the code rule's choice (ACKTR's 0.8.0 defaults)
+ACKTR_DAMPENING = AcktrRule(
+    ACKTR_CODE,
+    "adam_critic_5x512+delta_0.01+free_damping_0.2+dampening_0.9",
+    "the policy's momentum in the ACKTR code's lr·(1 − m) convention (`dampening` 0.9)",
+    "the runs of the latter",
+    "`dampening` 0.9",
+)
+ACKTR_RULES = (ACKTR_LOG_STD, ACKTR_LOG_STD_STEP, ACKTR_ADAM_CRITIC, ACKTR_CODE, ACKTR_DAMPENING)
+# ACKTR's first updates, where its adaptive η is still far from the δ it will settle at
+ACKTR_FIRST_UPDATES = 10
+
+
+def acktr_first_updates(variant: str = ACKTR_ADAM_CRITIC.challenger, results: Path = RESULTS) -> str:
+    """How far the first updates of one of ACKTR's settings go past its trust region, per environment (seeds 0-2):
+    the range over seeds of the largest KL in the first ten updates and the smallest trust-region scale ν there, and
+    on InvertedDoublePendulum the policy's std after them; "(no runs)" until every seed has a run.
+
+    :param variant: the setting's variant
+    :param results: the folder of its 1M-step runs
+    """
+    parts = []
+    for env in PUBLISHED_ACKTR:
+        largest, smallest_nu, std = [], [], []
+        for seed in sorted(ACKTR_RULE_SEEDS):
+            path = results / f"acktr__{env}__{variant}__{FINAL_BUDGET // 1000}k__s{seed}.csv"
+            if not path.is_file():
+                return "(no runs)"
+            with open(path) as file:
+                rows = list(csv.DictReader(file))[:ACKTR_FIRST_UPDATES]
+            largest.append(max(float(r["kl"]) for r in rows))
+            smallest_nu.append(min(float(r["trust_scale"]) for r in rows))
+            std.append(float(rows[-1]["policy_std"]))
+        part = f"{env.split('-')[0]} {min(largest):.2f}–{max(largest):.2f}, the smallest ν {min(smallest_nu):.2f}"
+        if env == "InvertedDoublePendulum-v5":
+            part += f", the std then {min(std):.2f}–{max(std):.2f}"
+        parts.append(part)
+    return "; ".join(parts)
 
 
 # compared and hashed by identity: a round's train() ratios are a dict, and two rounds are never the same round

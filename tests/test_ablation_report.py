@@ -965,3 +965,39 @@ def test_acktr_s_evaluated_group_runs_the_setting_acktr_s_rules_took_as_it_was_s
     assert evaluated["variants"] == screen["variants"] and set(evaluated["variants"]) == {rounds.ACKTR_ADAM_CRITIC.challenger}
     assert evaluated["base"] == screen["base"] and sorted(evaluated["envs"]) == sorted(screen["envs"])
     assert int(evaluated["n_timesteps"]) == int(screen["n_timesteps"]) and not set(evaluated["seeds"]) & set(screen["seeds"])
+
+
+def test_acktr_s_dampening_rule_sets_only_the_code_s_momentum_convention_against_the_code_rule_s_choice():
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    rule = rounds.ACKTR_DAMPENING
+    assert rule.incumbent is rounds.ACKTR_CODE and rounds.ACKTR_RULES[-1] is rule
+    (defaults,) = groups["screen_acktr_adam_critic"]["variants"].values()
+    screen = groups["screen_acktr_dampening"]
+    (change,) = screen["variants"].values()
+    assert set(screen["variants"]) == {rule.challenger}
+    assert {k: v for k, v in change.items() if k != "kfac_kwargs"} == {k: v for k, v in defaults.items() if k != "kfac_kwargs"}
+    assert change["kfac_kwargs"] == {**defaults["kfac_kwargs"], "dampening": 0.9}
+    for key in ("algos", "envs", "seeds"):
+        assert sorted(screen[key]) == sorted(groups["screen_acktr_adam_critic"][key])
+    assert screen["n_timesteps"] == groups["screen_acktr_adam_critic"]["n_timesteps"] == rounds.FINAL_BUDGET
+
+
+def test_acktr_s_first_updates_are_read_from_the_runs_kl_trust_scale_and_std(tmp_path):
+    for env in rounds.PUBLISHED_ACKTR:
+        for seed in range(3):
+            name = f"acktr__{env}__v__1000k__s{seed}.csv"
+            with open(tmp_path / name, "w", newline="") as file:
+                writer = csv.DictWriter(file, ["timesteps", "kl", "trust_scale", "policy_std"])
+                writer.writeheader()
+                for update in range(12):
+                    # the largest KL of the first ten updates is update 9's; update 11's, larger, is past them
+                    kl = 100.0 if update == 11 else (seed + 1) * (update + 1) / 10
+                    writer.writerow(
+                        dict(timesteps=2048 * (update + 1), kl=kl, trust_scale=1 - update / 100, policy_std=0.5 + seed / 10)
+                    )
+    assert rounds.acktr_first_updates("v", tmp_path) == (
+        "Hopper 1.00–3.00, the smallest ν 0.91; Reacher 1.00–3.00, the smallest ν 0.91; "
+        "InvertedDoublePendulum 1.00–3.00, the smallest ν 0.91, the std then 0.50–0.70"
+    )
+    (tmp_path / "acktr__Reacher-v5__v__1000k__s2.csv").unlink()
+    assert rounds.acktr_first_updates("v", tmp_path) == "(no runs)"

@@ -598,6 +598,26 @@ groups:
         normalize: "{'norm_obs': True, 'norm_reward': False}"
         env_wrapper:
           - gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}
+  # ACKTR's 0.8.0 defaults with the policy's momentum in the ACKTR code's lr*(1-m) convention (dampening 0.9): the
+  # step that kl_clip bounds is then the step taken, and the first steps are a tenth as long at the same eta. At the
+  # defaults ACKTR's first updates pass the trust region by two orders of magnitude with nu = 1 (docs/ablation.md,
+  # "ACKTR against the published ACKTR"). Against the setting ACKTR's rules take (screen_acktr_adam_critic's runs,
+  # seeds 0-2). The rule, written down before these runs: ACKTR's default becomes this setting if its mean AUC over 1M
+  # steps is higher than that setting's on more of the three environments.
+  screen_acktr_dampening:
+    algos: [acktr]
+    base: {acktr: *report}
+    envs: [InvertedDoublePendulum-v5, Hopper-v5, Reacher-v5]
+    seeds: [0, 1, 2]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_0.01+free_damping_0.2+dampening_0.9:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: 0.01}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, dampening: 0.9}
   # ACKTR's defaults on 5 more seeds, evaluated: the TD3 paper's measure is the maximum over evaluations of the mean
   # over seeds of 10 deterministic episodes, every 5k steps there, every 10k here (docs/ablation.md, "ACKTR against
   # the published ACKTR"). ACKTR's rules stay on seeds 0-2. The setting they take: the critic fitted by Adam with log_std
