@@ -853,6 +853,23 @@ INCUMBENT_0_7 = Incumbent(
     ),
 )
 
+INCUMBENT_0_8 = Incumbent(
+    DEFAULTS_0_8,
+    "0.8.0's defaults",
+    "0.8.0 defaults",
+    "PPOSGD's runs of the second stage and 0.8.0's defaults' of the twelfth round's stage",
+    "## PPOKFAC's default over 0.8.0's, from the stages",
+    (
+        "Each stage over 0.8.0's defaults sets its candidate against 0.8.0's defaults alone (their 1M-step runs: the",
+        "twelfth round's stage, 5 seeds). **The rule between these stages** (fixed on 2026-12-22, before the thirteenth",
+        "round's outcome was read and before any stage's seeds 3 and 4 had runs): if the candidates of more than one stage",
+        "win their rules, PPOKFAC's default becomes the one with the largest mean over the three environments of ΔAUC /",
+        "|PPOSGD's AUC| over 1M steps against 0.8.0's defaults (PPOSGD's runs: the second stage's, 5 seeds; a tie: the",
+        "earlier stage's), of those that can be a default (they pass tests/test_learning.py at thresholds set from their",
+        "seeds).",
+    ),
+)
+
 
 @dataclass(frozen=True)
 class Stage:
@@ -883,6 +900,10 @@ NINTH_STAGE = Stage("final_adam_critic", NINTH_ROUND, "adam_critic", "the third 
 TENTH_STAGE = Stage("final_combined_0_6", TENTH_ROUND, "combined_0_6", "the third round's 1M stage", INCUMBENT_0_6)
 ELEVENTH_STAGE = Stage("final_dampening_0_6", ELEVENTH_ROUND, "dampening_0_6", "the third round's 1M stage", INCUMBENT_0_6)
 TWELFTH_STAGE = Stage("final_gae_lambda_0_7", TWELFTH_ROUND, "gae_lambda_0_7", "the third round's 1M stage", INCUMBENT_0_7)
+# the thirteenth round runs at 1M steps: its stage adds seeds 3 and 4 to the round's runs (the same runs' names)
+THIRTEENTH_STAGE = Stage(
+    "final_annealed_delta_0_8", THIRTEENTH_ROUND, "annealed_delta_0_8", "the third round's 1M stage", INCUMBENT_0_8
+)
 STAGES = (
     THIRD_STAGE,
     FOURTH_STAGE,
@@ -893,6 +914,7 @@ STAGES = (
     TENTH_STAGE,
     ELEVENTH_STAGE,
     TWELFTH_STAGE,
+    THIRTEENTH_STAGE,
 )
 
 
