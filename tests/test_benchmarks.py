@@ -803,3 +803,30 @@ def test_the_trust_region_benchmark_reads_each_update_s_kl_once():
     assert all(np.isnan(v) for v in empty.values())
     summary = trust_region_kl.kl_summary([0.005, 0.01, 0.03, 0.06], delta=0.01)
     assert summary == {"median_over_delta": pytest.approx(2.0), "above_2_delta": 0.5, "above_5_delta": 0.25, "max": 0.06}
+
+
+def test_the_kl_prediction_benchmark_s_linearized_kl_is_the_gaussians_kl_for_a_small_change():
+    """½ΔθᵀFΔθ by a Jacobian-vector product against torch's closed-form KL between the Gaussians before and after a
+    small change of every parameter: the KL is quadratic near zero, so the two agree to the change's order."""
+    kl_prediction = _module("kl_prediction")
+    from sb3_kfac import ACKTR
+
+    model = ACKTR("MlpPolicy", "Pendulum-v1", n_steps=64, seed=0, policy_kwargs=dict(log_std_init=-0.5))
+    obs = torch.randn(256, 3)
+    torch.manual_seed(1)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    after = [b + 1e-4 * torch.randn_like(b) for b in before]  # the KL's third-order part is then about 0.1% of it
+    linearized = kl_prediction._linearized_kl(model, obs, before, after)
+    for p, value in zip(model.policy.parameters(), before):
+        assert torch.equal(p.detach(), value)  # the policy's own parameters are left alone
+    distributions = []
+    for params in (before, after):
+        with torch.no_grad():
+            for p, value in zip(model.policy.parameters(), params):
+                p.copy_(value)
+            gaussian = model.policy.get_distribution(obs).distribution
+            # in float64: a KL this small is a difference of terms near ½, which float32 rounds to about 1%
+            distributions.append(torch.distributions.Normal(gaussian.mean.double(), gaussian.scale.double()))
+    exact = float(torch.distributions.kl_divergence(*distributions).sum(dim=1).mean())
+    assert exact > 0
+    assert linearized == pytest.approx(exact, rel=3e-3)

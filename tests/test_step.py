@@ -134,6 +134,8 @@ def test_step_equals_dense_kronecker_solve(kind, kl_clip, inv_update_freq, momen
         for i, layer in enumerate(layers):
             torch.testing.assert_close(weight_matrix(layer).detach(), expected[i], rtol=1e-9, atol=1e-11)
         assert opt.last_trust_scale == pytest.approx(nu, rel=1e-9)
+        predicted = 0.5 * lr**2 * nu**2 * sum(float((d * g).sum()) for d, g in zip(directions, grads))
+        assert opt.last_predicted_kl == pytest.approx(predicted, rel=1e-9)
     if kl_clip is not None:
         assert min(scales) < 1.0, "the test must exercise the trust-region clip"
 

@@ -187,6 +187,8 @@ class KFACOptimizer(Optimizer):
         self.eigh_failures = 0
         self.rejected_statistics = 0
         self.last_trust_scale = 1.0  # ν of the last step, for logging
+        # ½η²ν²Σ⟨V, ∇⟩ of the last step: the KL its quadratic model predicts for the clipped direction, for logging
+        self.last_predicted_kl = math.nan
         self.last_skip_reason: str | None = None  # why the last skipped step was skipped
         self._rejected_blocks: set[str] = set()  # blocks that had non-finite statistics rejected
         self._recorder: CurvatureRecorder | None = None
@@ -340,6 +342,7 @@ class KFACOptimizer(Optimizer):
         if kl_clip is not None and vg_sum > 0 and lr > 0:  # lr = 0: the end of a schedule decayed to 0
             nu = min(1.0, math.sqrt(kl_clip / (lr**2 * vg_sum)))
         self.last_trust_scale = nu
+        self.last_predicted_kl = 0.5 * lr**2 * nu**2 * vg_sum
         self._apply(blocks, directions, nu)
         if self.eigh_async and self.steps % self.inv_update_freq == 0:
             self._hand_over([h for h in blocks if not self._damping_only(h)])
