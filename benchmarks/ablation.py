@@ -256,7 +256,8 @@ def round_section(
         lines += ["", f"The means over the three environments, on the same seeds: {mine}; the rivals {stated}."]
         if complete[best] <= max(rivals.values()):
             return lines + ["", f"By the rule, no change goes on: **{best}** is not ahead of every rival in the mean.", ""]
-    return lines + ["", f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]
+    above = f"**{best}**'s mean over the three environments is {complete[best]:.3f}, above 0"
+    return lines + ["", f"{above}: by the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]
 
 
 def stage_section(

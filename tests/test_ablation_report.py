@@ -1001,3 +1001,14 @@ def test_acktr_s_first_updates_are_read_from_the_runs_kl_trust_scale_and_std(tmp
     )
     (tmp_path / "acktr__Reacher-v5__v__1000k__s2.csv").unlink()
     assert rounds.acktr_first_updates("v", tmp_path) == "(no runs)"
+
+
+def test_the_thirteenth_round_s_stage_adds_seeds_3_and_4_to_the_round_s_own_runs():
+    groups = yaml.safe_load(rounds.SWEEP.read_text())["groups"]
+    stage, screen = groups[rounds.THIRTEENTH_STAGE.group], groups[rounds.THIRTEENTH_ROUND.group]
+    assert rounds.THIRTEENTH_STAGE.after is rounds.THIRTEENTH_ROUND
+    assert rounds.THIRTEENTH_STAGE.incumbent.setting == rounds.DEFAULTS_0_8
+    # the same variant, settings and length: seeds 0-2 of the stage are the round's runs, by name
+    assert stage["variants"] == screen["variants"] and stage["base"] == screen["base"]
+    assert stage["n_timesteps"] == screen["n_timesteps"] == rounds.FINAL_BUDGET
+    assert sorted(stage["envs"]) == sorted(screen["envs"]) and stage["seeds"] == list(range(rounds.FINAL_SEEDS))

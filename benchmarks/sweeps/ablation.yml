@@ -473,6 +473,25 @@ groups:
         adaptive_lr_kwargs: {delta: lin_0.02}
         kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.01}
         gae_lambda: 0.97
+  # The thirteenth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The thirteenth round's outcome"): the round
+  # ran at 1M steps, so its seeds 0-2 are this stage's and seeds 3 and 4 are added. Against PPOSGD (the second stage's
+  # runs) and 0.8.0's defaults (the twelfth round's stage). The rule, fixed before the round's runs, as the third
+  # round's 1M stage; where several stages over 0.8.0 win, the rule between them decides.
+  final_annealed_delta_0_8:
+    algos: [ppokfac]
+    base: {ppokfac: *report}
+    envs: [Hopper-v5, Reacher-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2, 3, 4]
+    n_timesteps: 1000000
+    variants:
+      adam_critic_5x512+delta_lin_0.02+free_damping_0.2+gae_lambda_0.97:
+        critic_fit: adam
+        n_critic_epochs: 5
+        critic_batch_size: 512
+        critic_learning_rate: 0.003
+        adaptive_lr_kwargs: {delta: lin_0.02}
+        kfac_kwargs: {free_curvature: damping, free_damping: 0.2, kl_clip: 0.01}
+        gae_lambda: 0.97
   # The ninth round's choice at 1M steps x 5 seeds (docs/ablation.md, "The ninth round's outcome"), against PPOSGD
   # (the second stage's runs) and 0.6.0's defaults (the seventh round's stage). The rule, fixed before the round's
   # runs, as the third round's 1M stage; where several stages over 0.6.0 win, the rule between them decides.
