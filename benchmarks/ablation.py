@@ -168,10 +168,14 @@ def final_section(
         "`adam_critic_5x512+delta_0.01+free_damping_0.2+dampening_0.9` (group `screen_acktr_dampening`, seeds 0–2): the",
         "setting the rules take, with the policy's momentum in the ACKTR code's lr·(1 − m) convention. ACKTR's η starts",
         "at 0.03 and is multiplied by 1.5 while an update's KL is below δ/2; with heavy-ball momentum (`dampening` 0) the",
-        "steps the buffer sums are ones the trust region's ν never saw, and K-FAC's Fisher underestimates the KL of a",
-        f"long step. The largest KL over the first {ACKTR_FIRST_UPDATES} updates at δ 0.01 (range over seeds 0–2):",
-        f"{acktr_first_updates()}. With `dampening` 0.9 a step is a tenth as long at the same η, and the step `kl_clip`",
-        "bounds is the one taken.",
+        "buffer adds earlier directions that the trust region's ν never saw, and the running factors' curvature lags",
+        f"the policy's. The largest KL over the first {ACKTR_FIRST_UPDATES} updates of the setting the rules take",
+        f"(`dampening` 0, δ 0.01; range over seeds 0–2): {acktr_first_updates()}. On InvertedDoublePendulum, seed 0",
+        "(`benchmarks/results/trust_region/acktr_first_updates.md`), the measured KL is 6–2·10⁴ times the KL the trust",
+        "region predicted for the step's new direction; without momentum 5–510 times, and there the exact Fisher's",
+        "quadratic form of the update is within a factor 1.1 of the measured KL from the fifth update on: the",
+        "curvature model, not the step's length, is off. With `dampening` 0.9 the buffer's steady-state step is the one",
+        "`kl_clip` bounds, and a step is a tenth as long at the same η.",
         "",
     ]
     return lines + acktr_rows(settings, candidates, budget)
@@ -256,6 +260,7 @@ def round_section(
         lines += ["", f"The means over the three environments, on the same seeds: {mine}; the rivals {stated}."]
         if complete[best] <= max(rivals.values()):
             return lines + ["", f"By the rule, no change goes on: **{best}** is not ahead of every rival in the mean.", ""]
+        return lines + ["", f"By the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]
     above = f"**{best}**'s mean over the three environments is {complete[best]:.3f}, above 0"
     return lines + ["", f"{above}: by the rule, **{best}** goes on to the 1M-step, 5-seed stage.", ""]
 

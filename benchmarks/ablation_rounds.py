@@ -118,7 +118,8 @@ ACKTR_FIRST_UPDATES = 10
 
 def acktr_first_updates(variant: str = ACKTR_ADAM_CRITIC.challenger, results: Path = RESULTS) -> str:
     """How far the first updates of one of ACKTR's settings go past its trust region, per environment (seeds 0-2):
-    the range over seeds of the largest KL in the first ten updates and the smallest trust-region scale ν there, and
+    the range over seeds of the largest KL in the first ``ACKTR_FIRST_UPDATES`` updates that took a step and the
+    smallest trust-region scale ν there, and
     on InvertedDoublePendulum the policy's std after them; "(no runs)" until every seed has a run.
 
     :param variant: the setting's variant
@@ -132,7 +133,8 @@ def acktr_first_updates(variant: str = ACKTR_ADAM_CRITIC.challenger, results: Pa
             if not path.is_file():
                 return "(no runs)"
             with open(path) as file:
-                rows = list(csv.DictReader(file))[:ACKTR_FIRST_UPDATES]
+                # an update that took no step has empty cells
+                rows = [r for r in csv.DictReader(file) if r["kl"]][:ACKTR_FIRST_UPDATES]
             largest.append(max(float(r["kl"]) for r in rows))
             smallest_nu.append(min(float(r["trust_scale"]) for r in rows))
             std.append(float(rows[-1]["policy_std"]))

@@ -8,8 +8,10 @@ Fisher's quadratic form of the change in the parameters the update made, ½Δθ�
 Jacobian-vector product of the policy's Gaussian along Δθ (the linearized KL; a diagonal Gaussian's Fisher is closed-form).
 Box actions with ``MlpPolicy``'s diagonal Gaussian only::
 
-    python benchmarks/kl_prediction.py --env InvertedDoublePendulum-v5 --updates 10 \\
-        --setting 'defaults={}' --setting 'dampening 0.9={"kfac_kwargs": {"dampening": 0.9}}' \\
+    python benchmarks/kl_prediction.py --env InvertedDoublePendulum-v5 --updates 10 --setting 'defaults={}' \\
+        --setting 'without momentum={"kfac_kwargs": {"momentum": 0.0}}' \\
+        --setting 'dampening 0.9={"kfac_kwargs": {"dampening": 0.9}}' \\
+        --setting 'log_std by its exact block={"kfac_kwargs": {"free_curvature": "exact"}}' \\
         --out benchmarks/results/trust_region/acktr_first_updates.md
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +33,9 @@ from sb3_kfac import ACKTR
 class _Probed(ACKTR):
     """ACKTR that keeps, for each update, the KLs that set its step beside the one it measured."""
 
-    rows: list[dict[str, float]]
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self.rows: list[dict[str, float]] = []
+        super().__init__(*args, **kwargs)
 
     def train(self) -> None:
         before = [p.detach().clone() for p in self.policy.parameters()]
@@ -40,7 +45,7 @@ class _Probed(ACKTR):
         lin = _linearized_kl(self, obs, before, after)
         self.rows.append(
             {
-                "measured": float(self.logger.name_to_value["train/kl"]),
+                "measured": math.nan if self.kl_after_update is None else float(self.kl_after_update),
                 "predicted": float(self.policy.optimizer.last_predicted_kl),
                 "linearized": lin,
                 "trust_scale": float(self.policy.optimizer.last_trust_scale),
@@ -64,30 +69,51 @@ class _Gaussian(torch.nn.Module):
 
 
 def _linearized_kl(model: ACKTR, obs: torch.Tensor, before: list[torch.Tensor], after: list[torch.Tensor]) -> float:
-    """½ΔθᵀFΔθ of the diagonal Gaussian on ``obs`` at ``before``, Δθ = after − before, by one forward-mode pass."""
+    """½ΔθᵀFΔθ of the diagonal Gaussian on ``obs`` at ``before``, Δθ = after − before, by one forward-mode pass; the
+    policy's parameters and its action distribution are left as they were.
+
+    :param model: the ACKTR model whose ``MlpPolicy`` (a diagonal Gaussian) is read
+    :param obs: the batch of (normalized) observations
+    :param before: the policy's parameters before the update, in ``parameters()`` order
+    :param after: and after it
+    """
     gaussian = _Gaussian(model.policy)
     names = [f"policy.{name}" for name, _ in model.policy.named_parameters()]
     primals = dict(zip(names, before))
     tangents = {name: a - b for name, a, b in zip(names, after, before)}
-    (_, log_std), (d_mean, d_log_std) = torch.func.jvp(
-        lambda params: torch.func.functional_call(gaussian, params, (obs,)), (primals,), (tangents,)
-    )
+    # SB3's distribution keeps its last parameters: forward-mode wrappers there would outlive the transform
+    state = dict(vars(model.policy.action_dist))
+    try:
+        (_, log_std), (d_mean, d_log_std) = torch.func.jvp(
+            lambda params: torch.func.functional_call(gaussian, params, (obs,)), (primals,), (tangents,)
+        )
+    finally:
+        vars(model.policy.action_dist).clear()
+        vars(model.policy.action_dist).update(state)
     # KL(N(μ, σ) ‖ N(μ + dμ, σ e^{dℓ})) ≈ ½ Σ (dμ² / σ² + 2 dℓ²) per sample, to second order
     return float(0.5 * ((d_mean / log_std.exp()) ** 2 + 2 * d_log_std**2).sum(dim=1).mean())
 
 
 def first_updates(env_id: str, kwargs: dict[str, Any], seed: int, updates: int) -> list[dict[str, float]]:
-    """The first ``updates`` updates of ACKTR with ``kwargs`` on ``env_id`` (normalized as the packaged YAML does)."""
+    """The first updates of ACKTR on an environment, observations and rewards normalized as the packaged YAML does.
+
+    :param env_id: the environment
+    :param kwargs: ACKTR's keyword arguments
+    :param seed: the run's seed
+    :param updates: how many updates
+    """
     torch.set_num_threads(1)
     env = VecNormalize(make_vec_env(env_id, n_envs=1, seed=seed))
     model = _Probed("MlpPolicy", env, seed=seed, **kwargs)
-    model.rows = []
     model.learn(updates * model.n_steps * model.n_envs)
     return model.rows
 
 
 def table(rows: list[dict[str, float]]) -> list[str]:
-    """One setting's updates as a Markdown table."""
+    """One setting's updates as a Markdown table.
+
+    :param rows: its updates, as ``first_updates`` returns them
+    """
     lines = [
         "| update | η | ν | predicted KL | linearized KL | measured KL | measured / predicted | std after |",
         "|---|---|---|---|---|---|---|---|",
@@ -95,7 +121,7 @@ def table(rows: list[dict[str, float]]) -> list[str]:
     for i, r in enumerate(rows, 1):
         ratio = r["measured"] / r["predicted"] if r["predicted"] > 0 else float("nan")
         cells = [f"{r['learning_rate']:.4g}", f"{r['trust_scale']:.2f}", f"{r['predicted']:.2e}"]
-        cells += [f"{r['linearized']:.2e}", f"{r['measured']:.2e}", f"{ratio:.0f}", f"{r['std']:.2f}"]
+        cells += [f"{r['linearized']:.2e}", f"{r['measured']:.2e}", f"{ratio:.3g}", f"{r['std']:.2f}"]
         lines.append(f"| {i} | " + " | ".join(cells) + " |")
     return lines
 
@@ -118,9 +144,10 @@ def main() -> None:
         "",
         f"<!-- generated by `{command}`; do not edit by hand -->",
         "",
-        "Predicted: ½η²ν²Σ⟨V, ∇⟩ of the update's step (what `kl_clip` bounds). Linearized: ½ΔθᵀFΔθ of the exact",
-        "Fisher on the update's batch for the change Δθ the update made (momentum included). Measured: KL(π_old ‖ π_new)",
-        "on the batch (`train/kl`). See the script's docstring.",
+        "Predicted: ½η²ν²Σ⟨V, ∇⟩ of the update's new direction νV, what `kl_clip` bounds (with `dampening` d it enters",
+        "the step as (1 − d)νV). Linearized: ½ΔθᵀFΔθ of the exact Fisher on the update's batch for the change Δθ the",
+        "update made (momentum included). Measured: KL(π_old ‖ π_new) on the batch (`train/kl`). See the script's",
+        "docstring.",
         "",
     ]
     for setting in args.setting:

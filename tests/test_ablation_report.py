@@ -717,9 +717,15 @@ def test_a_round_with_a_train_time_bound_admits_only_the_changes_measured_within
         return section.split("\n\n")[2]
 
     assert outcome({"slow": 0.10}) == "*(waiting for the `train()` benchmark of fast)*"
-    assert outcome({"slow": 0.10, "fast": 0.05}) == "By the rule, **slow** goes on to the 1M-step, 5-seed stage."
+    assert outcome({"slow": 0.10, "fast": 0.05}) == (
+        "**slow**'s mean over the three environments is 0.500, above 0: by the rule, **slow** goes on to the 1M-step,"
+        " 5-seed stage."
+    )
     # over the bound: the faster change goes on although its mean is smaller
-    assert outcome({"slow": 0.16, "fast": 0.15}) == "By the rule, **fast** goes on to the 1M-step, 5-seed stage."
+    assert outcome({"slow": 0.16, "fast": 0.15}) == (
+        "**fast**'s mean over the three environments is 0.250, above 0: by the rule, **fast** goes on to the 1M-step,"
+        " 5-seed stage."
+    )
     assert outcome({"slow": 0.2, "fast": 0.3}).startswith("By the rule, no change goes on: none stays within 0.15")
 
 
@@ -775,7 +781,10 @@ def test_a_round_with_rivals_sends_a_change_on_only_where_it_is_ahead_of_each_ri
         ablation.write_page(ablation.load(results, 500_000), 500_000, out, set(), rounds=[(round_, {"both"})])
         return out.read_text().split("### The tenth round's outcome")[1].split("\n\n", 2)[2].split("\n\n## ")[0]
 
-    assert outcome(()) == "By the rule, **both** goes on to the 1M-step, 5-seed stage."
+    assert outcome(()) == (
+        "**both**'s mean over the three environments is 0.500, above 0: by the rule, **both** goes on to the 1M-step,"
+        " 5-seed stage."
+    )
     weak = (
         "The means over the three environments, on the same seeds: **both** 0.500; the rivals `weak` 0.250.\n\n"
         "By the rule, **both** goes on to the 1M-step, 5-seed stage."

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import csv
 import importlib.util
 import json
@@ -819,6 +820,7 @@ def test_the_kl_prediction_benchmark_s_linearized_kl_is_the_gaussians_kl_for_a_s
     linearized = kl_prediction._linearized_kl(model, obs, before, after)
     for p, value in zip(model.policy.parameters(), before):
         assert torch.equal(p.detach(), value)  # the policy's own parameters are left alone
+    copy.deepcopy(model)  # and its action distribution holds no forward-mode tensors
     distributions = []
     for params in (before, after):
         with torch.no_grad():

@@ -618,9 +618,9 @@ groups:
         env_wrapper:
           - gymnasium.wrappers.FrameStackObservation: {stack_size: 2, padding_type: zero}
   # ACKTR's 0.8.0 defaults with the policy's momentum in the ACKTR code's lr*(1-m) convention (dampening 0.9): the
-  # step that kl_clip bounds is then the step taken, and the first steps are a tenth as long at the same eta. At the
-  # defaults ACKTR's first updates pass the trust region by two orders of magnitude with nu = 1 (docs/ablation.md,
-  # "ACKTR against the published ACKTR"). Against the setting ACKTR's rules take (screen_acktr_adam_critic's runs,
+  # buffer's steady-state step is then the step kl_clip bounds, and the first steps are a tenth as long at the same eta.
+  # At the defaults the largest KL of ACKTR's first 10 updates is 12-890 times delta, with nu 0.85 or above
+  # (docs/ablation.md, "ACKTR against the published ACKTR"). Against the setting ACKTR's rules take (screen_acktr_adam_critic's runs,
   # seeds 0-2). The rule, written down before these runs: ACKTR's default becomes this setting if its mean AUC over 1M
   # steps is higher than that setting's on more of the three environments.
   screen_acktr_dampening:

@@ -187,7 +187,8 @@ class KFACOptimizer(Optimizer):
         self.eigh_failures = 0
         self.rejected_statistics = 0
         self.last_trust_scale = 1.0  # ν of the last step, for logging
-        # ½η²ν²Σ⟨V, ∇⟩ of the last step: the KL its quadratic model predicts for the clipped direction, for logging
+        # ½η²ν²Σ⟨V, ∇⟩ of the last step: the KL its quadratic model predicts for the clipped direction νV (before
+        # dampening's 1 − d and the momentum buffer), for logging; NaN before the first step and after a skipped one
         self.last_predicted_kl = math.nan
         self.last_skip_reason: str | None = None  # why the last skipped step was skipped
         self._rejected_blocks: set[str] = set()  # blocks that had non-finite statistics rejected
@@ -507,6 +508,7 @@ class KFACOptimizer(Optimizer):
 
     def _skip(self, reason: str) -> None:
         self.skipped_steps += 1
+        self.last_predicted_kl = math.nan  # no step, no prediction
         self.last_skip_reason = reason
         logger.warning("KFACOptimizer: step skipped (%s); parameters unchanged", reason)
         return None
