@@ -998,6 +998,8 @@ def test_acktr_s_first_updates_are_read_from_the_runs_kl_trust_scale_and_std(tmp
             with open(tmp_path / name, "w", newline="") as file:
                 writer = csv.DictWriter(file, ["timesteps", "kl", "trust_scale", "policy_std"])
                 writer.writeheader()
+                # an update that took no step (its cells empty, as sweep.py writes it) is not one of the ten
+                writer.writerow(dict(timesteps=0, kl="", trust_scale="", policy_std=""))
                 for update in range(12):
                     # the largest KL of the first ten updates is update 9's; update 11's, larger, is past them
                     kl = 100.0 if update == 11 else (seed + 1) * (update + 1) / 10
