@@ -28,6 +28,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_kfac import ACKTR
+from sb3_kfac.common.critic import action_distribution_kept
 
 
 class _Probed(ACKTR):
@@ -81,15 +82,10 @@ def _linearized_kl(model: ACKTR, obs: torch.Tensor, before: list[torch.Tensor], 
     names = [f"policy.{name}" for name, _ in model.policy.named_parameters()]
     primals = dict(zip(names, before))
     tangents = {name: a - b for name, a, b in zip(names, after, before)}
-    # SB3's distribution keeps its last parameters: forward-mode wrappers there would outlive the transform
-    state = dict(vars(model.policy.action_dist))
-    try:
+    with action_distribution_kept(model.policy):
         (_, log_std), (d_mean, d_log_std) = torch.func.jvp(
             lambda params: torch.func.functional_call(gaussian, params, (obs,)), (primals,), (tangents,)
         )
-    finally:
-        vars(model.policy.action_dist).clear()
-        vars(model.policy.action_dist).update(state)
     # KL(N(μ, σ) ‖ N(μ + dμ, σ e^{dℓ})) ≈ ½ Σ (dμ² / σ² + 2 dℓ²) per sample, to second order
     return float(0.5 * ((d_mean / log_std.exp()) ** 2 + 2 * d_log_std**2).sum(dim=1).mean())
 

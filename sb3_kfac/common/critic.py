@@ -20,8 +20,9 @@ the two heads share no parameter.
 
 from __future__ import annotations
 
+import contextlib
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -98,6 +99,23 @@ def shared_parameters(policy: ActorCriticPolicy) -> list[str]:
     return [name for name, p in policy.named_parameters() if id(p) in actor_ids & critic_ids]
 
 
+@contextlib.contextmanager
+def action_distribution_kept(policy: ActorCriticPolicy) -> Iterator[None]:
+    """Leave the policy's action distribution as it was after a probe of the policy.
+
+    SB3's distributions keep the parameters of their last call: a probe's would hold its graph (or a transform's
+    wrapped tensors), which ``copy.deepcopy`` and pickling refuse.
+
+    :param policy: the policy whose ``action_dist`` is restored on leaving the block
+    """
+    state = dict(vars(policy.action_dist))
+    try:
+        yield
+    finally:
+        vars(policy.action_dist).clear()
+        vars(policy.action_dist).update(state)
+
+
 def _reached(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], set[int], set[int]]:
     """The trainable parameters, and the ids of those the action distribution and the values reach."""
     # a copy's sample: the space's own generator is the one SB3 seeds, and identity-style envs draw their states from it
@@ -106,15 +124,12 @@ def _reached(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], set[int], s
     if not trainable:
         return trainable, set(), set()
     training = policy.training
-    # SB3's distributions keep their last parameters: the probe's would hold a graph (no deepcopy, no pickling)
-    action_dist_state = dict(vars(policy.action_dist))
     policy.set_training_mode(False)  # one sample: batch norm must use (and keep) its running statistics
     try:
-        actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
+        with action_distribution_kept(policy):
+            actor_grads, critic_grads = _head_gradients(policy, obs, trainable)
     finally:
         policy.set_training_mode(training)
-        vars(policy.action_dist).clear()
-        vars(policy.action_dist).update(action_dist_state)
     actor_ids = {id(p) for p, g in zip(trainable, actor_grads) if g is not None}
     critic_ids = {id(p) for p, g in zip(trainable, critic_grads) if g is not None}
     return trainable, actor_ids, critic_ids
